@@ -1,0 +1,5 @@
+import sys
+
+from conesim.cli import main
+
+sys.exit(main())

@@ -1,0 +1,337 @@
+"""The closed loop: wires the MuJoCo world (``sim``) to the autonomy stack.
+
+One :class:`ClosedLoop` owns a world, its sensors and the stack's components. Time is
+counted in physics ticks; every component runs at a period that is a whole number of
+ticks (construction fails otherwise, as dm_control's ``Task.set_timesteps``).
+
+Per control period (default 50 Hz):
+    sensors due now -> perception -> estimator -> cone map -> planner -> pure pursuit
+    -> VehicleCommand -> actuation, then physics ticks until the next period.
+"""
+
+from __future__ import annotations
+
+import time
+import zlib
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from conesim import metrics
+from conesim.msgs import Path2D, Pose2D, VehicleCommand
+from conesim.scenario import Scenario, build_layout
+from conesim.stack.control.pure_pursuit import PurePursuitController
+from conesim.stack.estimation.base import Estimator
+from conesim.stack.estimation.ground_truth import GroundTruthEstimator
+from conesim.stack.mapping.cone_map import ConeMap
+from conesim.stack.planning.cosine_slalom import CosineSlalomPlanner
+from sim.sensors.ground_truth import (
+    GroundTruthDetector,
+    GroundTruthDetectorConfig,
+    GroundTruthPoseSensor,
+)
+from sim.vehicle import Actuation
+from sim.world import Placement, World, build_world
+
+CONTROL_RATE_HZ = 50.0
+LOG_EVERY_CONTROL_STEPS = 1
+MAP_TO_TRUTH_RADIUS_M = 2.0
+
+
+def component_rng(seed: int, name: str) -> np.random.Generator:
+    """An independent, reproducible random stream for one named component of a run."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()),)))
+
+
+def ticks_for(rate_hz: float, timestep_s: float, what: str) -> int:
+    """Physics ticks per period of a component; raises if they do not divide evenly."""
+    ticks = 1.0 / (rate_hz * timestep_s)
+    n = round(ticks)
+    if n < 1 or abs(ticks - n) > 1e-6:
+        raise ValueError(
+            f"{what}: rate {rate_hz} Hz is not a whole number of physics steps of "
+            f"{timestep_s} s"
+        )
+    return n
+
+
+@dataclass
+class Timing:
+    """Wall time per stage (seconds), accumulated."""
+
+    total_s: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    calls: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+
+    def add(self, stage: str, seconds: float) -> None:
+        self.total_s[stage] += seconds
+        self.calls[stage] += 1
+
+    def per_call_ms(self) -> dict[str, float]:
+        return {k: 1e3 * v / max(self.calls[k], 1) for k, v in sorted(self.total_s.items())}
+
+
+def make_estimator(scenario: Scenario) -> Estimator:
+    """The estimator the scenario names."""
+    if scenario.estimation == "ground_truth":
+        return GroundTruthEstimator()
+    raise ValueError(f"unknown estimation {scenario.estimation!r}")
+
+
+class ClosedLoop:
+    """One run of one scenario with one seed.
+
+    Args:
+        scenario: the validated scenario.
+        scenario_path: its file (track CSVs are resolved relative to it).
+        seed: overrides ``scenario.seed`` when given.
+        control_rate_hz: rate of the planner / controller step.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        scenario_path: Path,
+        seed: int | None = None,
+        control_rate_hz: float = CONTROL_RATE_HZ,
+    ) -> None:
+        self.scenario = scenario
+        self.seed = scenario.seed if seed is None else int(seed)
+        layout = build_layout(scenario, scenario_path, component_rng(self.seed, "course"))
+        self.world: World = build_world(
+            [Placement(c.kind, c.x_m, c.y_m, c.yaw_rad) for c in layout.cones],
+            [Placement(p.kind, p.x_m, p.y_m, p.yaw_rad) for p in layout.props],
+            scenario.lighting,
+            scenario.physics,
+        )
+        m = self.world.model
+        dt = float(m.opt.timestep)
+        self.control_ticks = ticks_for(control_rate_hz, dt, "control")
+        self.actuation = Actuation(self.world)
+        self.detector = GroundTruthDetector(self.world, GroundTruthDetectorConfig())
+        self.detector_ticks = ticks_for(self.detector.config.rate_hz, dt, "detector")
+        self.pose_sensor = GroundTruthPoseSensor(self.world)
+        self.estimator = make_estimator(scenario)
+        self.cone_map = ConeMap(scenario.mapping)
+        self.planner = CosineSlalomPlanner(scenario.planner)
+        self.controller = PurePursuitController(scenario.controller)
+        self.path = Path2D()
+        self.tick = 0
+        self.timing = Timing()
+        self.last_command = VehicleCommand(0.0, 0.0, 0.0)
+        self.done = False
+
+        self.initial_cones_xyz = self.world.cone_positions_xyz()
+        n = len(self.initial_cones_xyz)
+        self.max_tilt_rad = np.zeros(n)
+        self.touched = np.zeros(n, dtype=bool)
+        self._ego_geom = np.isin(m.geom_bodyid, self.world.ego_body_ids)
+        self.log: dict[str, list[Any]] = defaultdict(list)
+        self._wall_start = time.perf_counter()
+
+    # -- one control period ------------------------------------------------------------
+    def _sense_and_plan(self) -> Pose2D:
+        t0 = time.perf_counter()
+        self.estimator.on_pose(self.pose_sensor.measure())
+        pose = self.estimator.pose()
+        t1 = time.perf_counter()
+        self.timing.add("estimation", t1 - t0)
+        if self.tick % self.detector_ticks == 0:
+            detections = self.detector.detect()
+            t2 = time.perf_counter()
+            self.timing.add("perception", t2 - t1)
+            new = self.cone_map.add(pose, detections)
+            t3 = time.perf_counter()
+            self.timing.add("mapping", t3 - t2)
+            if len(new) or self.tick == 0:
+                self.path = self.planner.update(self.cone_map.cones_xy_map_m, pose)
+                self.timing.add("planning", time.perf_counter() - t3)
+        return pose
+
+    def control_step(self, command: VehicleCommand | None = None) -> VehicleCommand:
+        """Runs one control period: sense, plan, control (or apply ``command``), physics.
+
+        Args:
+            command: if given, overrides the pure-pursuit command (used by the env).
+
+        Returns:
+            The command applied.
+        """
+        d = self.world.data
+        pose = self._sense_and_plan()
+        t0 = time.perf_counter()
+        speed = self.world.vehicle_speed_mps()
+        auto = self.controller.step(
+            pose, speed, self.path, self.scenario.vehicle.target_speed_mps, float(d.time)
+        )
+        self.timing.add("control", time.perf_counter() - t0)
+        cmd = auto if command is None else command
+        self.actuation.command(cmd, float(d.time))
+        self.last_command = cmd
+        self._log(pose, speed, cmd)
+        t1 = time.perf_counter()
+        for _ in range(self.control_ticks):
+            self.actuation.step()
+            mujoco.mj_step(self.world.model, d)
+            self.tick += 1
+        self._watch_cones()
+        self.timing.add("physics", time.perf_counter() - t1)
+        if self._course_complete(pose, speed, auto):
+            self.done = True
+        return cmd
+
+    def _watch_cones(self) -> None:
+        d = self.world.data
+        if len(self.initial_cones_xyz):
+            np.maximum(self.max_tilt_rad, self.world.cone_tilt_rad(), out=self.max_tilt_rad)
+        if d.ncon:
+            g = d.contact.geom[: d.ncon]
+            cone = self.world.geom_cone_index[g]
+            ego = self._ego_geom[g]
+            hit = (ego[:, 0] & (cone[:, 1] >= 0)) | (ego[:, 1] & (cone[:, 0] >= 0))
+            if hit.any():
+                idx = np.where(ego[:, 0], cone[:, 1], cone[:, 0])[hit]
+                self.touched[idx] = True
+
+    def _course_complete(self, pose: Pose2D, speed: float, auto: VehicleCommand) -> bool:
+        """The path has been driven to its end and the car has stopped."""
+        xy = self.path.xy_map_m
+        if len(self.cone_map.cones_xy_map_m) == 0 or len(xy) < 2:
+            return False
+        near_end = np.hypot(xy[-1, 0] - pose.x_m, xy[-1, 1] - pose.y_m) < 3.0
+        return bool(near_end and auto.speed_mps < 0.05 and speed < 0.2)
+
+    def _log(self, est: Pose2D, speed: float, cmd: VehicleCommand) -> None:
+        true = self.world.vehicle_pose()
+        self.log["t_s"].append(true.t_s)
+        self.log["true_pose"].append(true.as_array())
+        self.log["est_pose"].append(est.as_array())
+        self.log["speed_mps"].append(speed)
+        self.log["steer_rad"].append(self.actuation.steer_rad)
+        self.log["cmd_steer_rad"].append(cmd.steer_rad)
+        self.log["cmd_speed_mps"].append(cmd.speed_mps)
+
+    # -- whole run ---------------------------------------------------------------------
+    def run(self, duration_s: float | None = None, progress=None) -> RunResult:
+        """Runs until the course is complete or the duration is reached.
+
+        Args:
+            duration_s: overrides the scenario's duration.
+            progress: optional callable ``progress(sim_time_s, duration_s)``.
+        """
+        duration = self.scenario.duration_s if duration_s is None else duration_s
+        d = self.world.data
+        while d.time < duration - 1e-9 and not self.done:
+            self.control_step()
+            if progress is not None:
+                progress(float(d.time), duration)
+        return self.result()
+
+    def result(self) -> RunResult:
+        """Metrics of the run so far, from ground truth."""
+        wall = time.perf_counter() - self._wall_start
+        return RunResult.from_loop(self, wall)
+
+
+@dataclass
+class RunResult:
+    """What a run produced: metrics for ``results.json`` and arrays for the plots."""
+
+    metrics: dict[str, Any]
+    true_traj: np.ndarray
+    est_traj: np.ndarray
+    t_s: np.ndarray
+    speed_mps: np.ndarray
+    steer_rad: np.ndarray
+    true_cones_xy_m: np.ndarray
+    final_cones_xy_m: np.ndarray
+    hit: np.ndarray
+    map_cones_xy_m: np.ndarray
+    path_xy_m: np.ndarray
+    props: list[Placement]
+    scenario_name: str
+
+    @classmethod
+    def from_loop(cls, loop: ClosedLoop, wall_s: float) -> RunResult:
+        w = loop.world
+        traj = np.array(loop.log["true_pose"]).reshape(-1, 3)
+        est = np.array(loop.log["est_pose"]).reshape(-1, 3)
+        cones0 = loop.initial_cones_xyz
+        final = w.cone_positions_xyz()
+        hit = metrics.cones_hit(cones0, final, loop.max_tilt_rad, loop.touched)
+        true_xy = cones0[:, :2]
+        radius = cone_radius_m(w)
+        clearance = metrics.footprint_clearance(traj, true_xy, radius, w.vehicle.footprint_m)
+        x_mid = 0.5 * (w.vehicle.footprint_m[0] + w.vehicle.footprint_m[1])
+        passed = metrics.sides_passed(traj, true_xy, x_ref_m=x_mid)
+        map_xy = loop.cone_map.cones_xy_map_m
+        planned = metrics.planned_sides(
+            map_xy, loop.path.cone_sides, true_xy, MAP_TO_TRUTH_RADIUS_M
+        )
+        wrong = (passed != 0) & (planned != 0) & (passed != planned)
+        ok_cone = (passed != 0) & (passed == planned) & ~hit
+        d_false = (
+            np.linalg.norm(map_xy[:, None] - true_xy[None], axis=-1).min(axis=1)
+            if len(map_xy) and len(true_xy)
+            else np.zeros(len(map_xy))
+        )
+        lat = metrics.distance_to_polyline(est[:, :2], loop.path.xy_map_m)
+        sim_time = float(w.data.time)
+        m = {
+            "scenario": loop.scenario.name,
+            "seed": loop.seed,
+            "success": bool(len(true_xy) > 0 and ok_cone.all()),
+            "cones_total": int(len(true_xy)),
+            "cones_hit": int(hit.sum()),
+            "cones_passed": int((passed != 0).sum()),
+            "wrong_side": int(wrong.sum()),
+            "cones_unmapped": int((planned == 0).sum()),
+            "false_cones_in_map": int((d_false > MAP_TO_TRUTH_RADIUS_M).sum()),
+            "cones_mapped": int(len(map_xy)),
+            "min_clearance_m": float(clearance.min()) if len(clearance) else None,
+            "clearance_m": [round(float(c), 4) for c in clearance],
+            "side_passed": passed.tolist(),
+            "side_planned": planned.tolist(),
+            "hit": hit.tolist(),
+            "lateral_error_mean_m": float(np.nanmean(lat)) if len(lat) else None,
+            "lateral_error_max_m": float(np.nanmax(lat)) if len(lat) else None,
+            "distance_m": metrics.path_length_m(traj),
+            "course_complete": bool(loop.done),
+            "sim_time_s": sim_time,
+            "wall_time_s": wall_s,
+            "real_time_factor": sim_time / wall_s if wall_s > 0 else None,
+            "timing_ms": loop.timing.per_call_ms(),
+        }
+        return cls(
+            metrics=m,
+            true_traj=traj,
+            est_traj=est,
+            t_s=np.array(loop.log["t_s"]),
+            speed_mps=np.array(loop.log["speed_mps"]),
+            steer_rad=np.array(loop.log["steer_rad"]),
+            true_cones_xy_m=true_xy,
+            final_cones_xy_m=final[:, :2],
+            hit=hit,
+            map_cones_xy_m=map_xy,
+            path_xy_m=loop.path.xy_map_m.copy(),
+            props=w.props,
+            scenario_name=loop.scenario.name,
+        )
+
+
+def cone_radius_m(world: World) -> np.ndarray:
+    """(N,) each cone's base half-width, from its geoms' bounding boxes."""
+    m = world.model
+    out = np.zeros(len(world.cone_body_ids))
+    for i, b in enumerate(world.cone_body_ids):
+        geoms = np.flatnonzero(m.geom_bodyid == b)
+        half = [
+            np.abs(m.geom_pos[g, :2]).max() + m.geom_aabb[g, 3:5].max() for g in geoms
+        ]
+        out[i] = max(half) if half else 0.0
+    return out
+
+

@@ -1,0 +1,108 @@
+"""Ground-truth metrics of one run: pure functions on logged arrays.
+
+Conventions: trajectories are (T, 3) arrays of ``x_m, y_m, yaw_rad`` of ``base`` in
+``map``; cones are (N, 2) base centres in ``map``. A cone's side is +1 when it lies
+left of the car as the car passes it, -1 right (as ``Path2D.cone_sides``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+DISPLACED_M = 0.05
+TILTED_RAD = np.deg2rad(20.0)
+
+
+def cones_hit(
+    initial_xyz_m: np.ndarray,
+    final_xyz_m: np.ndarray,
+    max_tilt_rad: np.ndarray,
+    touched: np.ndarray,
+) -> np.ndarray:
+    """(N,) bool: a cone is hit if it moved > 5 cm, tilted > 20 deg or the car touched it."""
+    moved = np.linalg.norm(final_xyz_m[:, :2] - initial_xyz_m[:, :2], axis=1) > DISPLACED_M
+    return moved | (max_tilt_rad > TILTED_RAD) | touched.astype(bool)
+
+
+def cones_in_base(traj: np.ndarray, cones_xy_m: np.ndarray) -> np.ndarray:
+    """(T, N, 2) cone positions in ``base`` at every trajectory sample."""
+    c, s = np.cos(traj[:, 2])[:, None], np.sin(traj[:, 2])[:, None]
+    dx = cones_xy_m[None, :, 0] - traj[:, 0:1]
+    dy = cones_xy_m[None, :, 1] - traj[:, 1:2]
+    return np.stack((c * dx + s * dy, -s * dx + c * dy), axis=-1)
+
+
+def footprint_clearance(
+    traj: np.ndarray,
+    cones_xy_m: np.ndarray,
+    cone_radius_m: np.ndarray,
+    footprint_m: tuple[float, float, float, float],
+) -> np.ndarray:
+    """(N,) minimum distance between the car's rectangular footprint and each cone's base
+    circle over the run; negative means overlap."""
+    if len(cones_xy_m) == 0 or len(traj) == 0:
+        return np.full(len(cones_xy_m), np.inf)
+    rel = cones_in_base(traj, cones_xy_m)
+    x_min, x_max, y_min, y_max = footprint_m
+    ex = np.maximum(np.maximum(x_min - rel[..., 0], rel[..., 0] - x_max), 0.0)
+    ey = np.maximum(np.maximum(y_min - rel[..., 1], rel[..., 1] - y_max), 0.0)
+    outside = np.hypot(ex, ey)
+    inside = (ex == 0) & (ey == 0)
+    depth = np.minimum(
+        np.minimum(rel[..., 0] - x_min, x_max - rel[..., 0]),
+        np.minimum(rel[..., 1] - y_min, y_max - rel[..., 1]),
+    )
+    dist = np.where(inside, -depth, outside) - cone_radius_m[None, :]
+    return dist.min(axis=0)
+
+
+def sides_passed(traj: np.ndarray, cones_xy_m: np.ndarray, x_ref_m: float = 0.0) -> np.ndarray:
+    """(N,) side on which the car passed each cone: +1 cone on the car's left, -1 right,
+    0 never passed. A cone is passed when its x in ``base`` (relative to ``x_ref_m``)
+    goes from positive to non-positive; the side is the sign of its y then. The first
+    such crossing within 6 m laterally counts."""
+    out = np.zeros(len(cones_xy_m), dtype=np.int8)
+    if len(traj) < 2 or len(cones_xy_m) == 0:
+        return out
+    rel = cones_in_base(traj, cones_xy_m)
+    x = rel[..., 0] - x_ref_m
+    crossing = (x[:-1] > 0) & (x[1:] <= 0) & (np.abs(rel[1:, :, 1]) < 6.0)
+    for i in range(len(cones_xy_m)):
+        hits = np.flatnonzero(crossing[:, i])
+        if hits.size:
+            out[i] = 1 if rel[hits[0] + 1, i, 1] > 0 else -1
+    return out
+
+
+def planned_sides(
+    map_xy_m: np.ndarray, map_sides: np.ndarray, true_xy_m: np.ndarray, radius_m: float
+) -> np.ndarray:
+    """(N,) the planner's side for each true cone: the side of the nearest mapped cone
+    within ``radius_m``, 0 if none is near (the cone was never mapped)."""
+    out = np.zeros(len(true_xy_m), dtype=np.int8)
+    if len(map_xy_m) == 0:
+        return out
+    d = np.linalg.norm(true_xy_m[:, None, :] - map_xy_m[None, :, :], axis=-1)
+    j = d.argmin(axis=1)
+    near = d[np.arange(len(true_xy_m)), j] <= radius_m
+    out[near] = np.asarray(map_sides)[j[near]]
+    return out
+
+
+def distance_to_polyline(points_xy: np.ndarray, path_xy: np.ndarray) -> np.ndarray:
+    """(T,) distance of each point to a polyline (N, 2)."""
+    if len(path_xy) < 2:
+        return np.full(len(points_xy), np.nan)
+    a, b = path_xy[:-1], path_xy[1:]
+    ab = b - a
+    ap = points_xy[:, None, :] - a[None, :, :]
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    closest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points_xy[:, None, :] - closest, axis=-1).min(axis=1)
+
+
+def path_length_m(traj: np.ndarray) -> float:
+    """Distance driven along a (T, >=2) trajectory."""
+    if len(traj) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(traj[:, :2], axis=0), axis=1).sum())

@@ -1,0 +1,301 @@
+"""Scenario files: a typed TOML schema, loading with one-line errors, and course layout.
+
+A scenario is a TOML file (see ``scenarios/``). Loading validates every key against the
+pydantic models below; an unknown key, a wrong type or an out-of-range value raises
+:class:`ScenarioError` whose message names the file, the key path and what is allowed.
+The CLI prints that one line and exits with code 2.
+
+Angles are in degrees in the file (``yaw_deg``) and radians everywhere inside.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from conesim.stack.control.pure_pursuit import PurePursuitConfig
+from conesim.stack.mapping.cone_map import ConeMapConfig
+from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
+from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, PhysicsConfig
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = REPO_ROOT / "scenarios"
+
+ConeKind = Literal[CONE_KINDS]  # type: ignore[valid-type]
+PropKind = Literal[PROP_KINDS]  # type: ignore[valid-type]
+
+
+class ScenarioError(Exception):
+    """A user's scenario is malformed; the message is one line naming file and key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class StartPose(_Strict):
+    """The vehicle's start pose in the course frame (the course file's coordinates)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_deg: float = Field(0.0, ge=-360.0, le=360.0)
+
+
+class VehicleConfig(_Strict):
+    start: StartPose = StartPose()
+    target_speed_mps: float = Field(5.0, gt=0.0, le=33.3)
+
+
+class SlalomCourse(_Strict):
+    """Cones on a line ahead of the start, with optional lateral jitter (re-drawn per seed)."""
+
+    type: Literal["slalom"]
+    count: int = Field(ge=1, le=200)
+    spacing_m: float = Field(8.0, ge=3.0, le=100.0)
+    lateral_jitter_m: float = Field(0.0, ge=0.0, le=3.0)
+    spacing_jitter_m: float = Field(0.0, ge=0.0, le=3.0)
+    first_cone_m: float = Field(15.0, ge=2.0, le=200.0)
+    cone: ConeKind = "thesis_cone"
+
+
+class ConeEntry(_Strict):
+    x_m: float
+    y_m: float
+    kind: ConeKind = "thesis_cone"
+
+
+class ListCourse(_Strict):
+    """An explicit list of cones in the course frame."""
+
+    type: Literal["cones"]
+    cones: list[ConeEntry] = Field(min_length=1)
+
+
+class TrackCourse(_Strict):
+    """Cones from a Formula Student track CSV (tag,x,y,direction,x_variance,y_variance,
+    xy_covariance). ``tags`` selects which cones are placed, ``stride`` keeps every
+    n-th; a ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]``
+    is given."""
+
+    type: Literal["track"]
+    file: str
+    tags: list[Literal["blue", "yellow", "orange", "big_orange"]] = ["blue", "yellow"]
+    stride: int = Field(1, ge=1, le=10)
+    first: int = Field(0, ge=0)
+    limit: int = Field(0, ge=0, description="0 = all")
+
+
+Course = Annotated[SlalomCourse | ListCourse | TrackCourse, Field(discriminator="type")]
+
+
+class PropEntry(_Strict):
+    kind: PropKind
+    x_m: float
+    y_m: float
+    yaw_deg: float = Field(0.0, ge=-360.0, le=360.0)
+
+
+class Scenario(_Strict):
+    """The whole scenario file."""
+
+    name: str = ""
+    description: str = ""
+    seed: int = Field(0, ge=0, le=2**32 - 1)
+    duration_s: float = Field(30.0, gt=0.0, le=3600.0)
+    estimation: Literal["ground_truth"] = "ground_truth"
+    perception: Literal["ground_truth"] = "ground_truth"
+    vehicle: VehicleConfig = VehicleConfig()
+    course: Course
+    props: list[PropEntry] = []
+    lighting: LightingConfig = LightingConfig()
+    physics: PhysicsConfig = PhysicsConfig()
+    mapping: ConeMapConfig = ConeMapConfig()
+    planner: CosineSlalomConfig = CosineSlalomConfig()
+    controller: PurePursuitConfig = PurePursuitConfig()
+
+
+def _format_error(path: Path, err: ValidationError) -> str:
+    first = err.errors()[0]
+    key = ".".join(str(p) for p in first["loc"] if not str(p).startswith("function-after"))
+    # Discriminated unions put the tag in the location ("course.slalom.count"): drop it.
+    for tag in ("slalom", "cones", "track"):
+        key = key.replace(f"course.{tag}", "course")
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key"
+    got = first.get("input")
+    got_s = "" if isinstance(got, dict | list) or got is None else f" (got {got!r})"
+    more = len(err.errors()) - 1
+    tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
+    return f"{path}: {key or '<top level>'}: {msg}{got_s}{tail}"
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """A path as given if it exists, else ``scenarios/<name>.toml``."""
+    p = Path(name_or_path)
+    if p.is_file():
+        return p
+    cand = SCENARIO_DIR / f"{name_or_path}.toml"
+    if cand.is_file():
+        return cand
+    known = ", ".join(sorted(q.stem for q in SCENARIO_DIR.glob("*.toml")))
+    raise ScenarioError(f"{name_or_path}: no such scenario file or name (known names: {known})")
+
+
+def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
+    """Loads and validates a scenario.
+
+    Returns:
+        The validated scenario and the file it came from.
+
+    Raises:
+        ScenarioError: with a one-line message naming file, key path and what is allowed.
+    """
+    path = resolve_scenario_path(name_or_path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{path}: cannot read: {e}") from None
+    try:
+        scenario = Scenario.model_validate(raw)
+    except ValidationError as e:
+        raise ScenarioError(_format_error(path, e)) from None
+    if not scenario.name:
+        scenario = scenario.model_copy(update={"name": path.stem})
+    if isinstance(scenario.course, TrackCourse):
+        track = _track_path(path, scenario.course.file)
+        if not track.is_file():
+            raise ScenarioError(f"{path}: course.file: no such track file {track}")
+        try:
+            read_track_csv(track)
+        except ValueError as e:
+            raise ScenarioError(f"{path}: course.file: {e}") from None
+    return scenario, path
+
+
+def _track_path(scenario_path: Path, file: str) -> Path:
+    p = Path(file)
+    return p if p.is_absolute() else (scenario_path.parent / p).resolve()
+
+
+@dataclass(frozen=True)
+class TrackRow:
+    tag: str
+    x_m: float
+    y_m: float
+    direction_rad: float
+
+
+TRACK_HEADER = ["tag", "x", "y", "direction", "x_variance", "y_variance", "xy_covariance"]
+
+
+def read_track_csv(path: Path) -> list[TrackRow]:
+    """Reads a Formula Student track CSV; raises ValueError with the line on a bad row."""
+    rows: list[TrackRow] = []
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None or [h.strip() for h in header] != TRACK_HEADER:
+            raise ValueError(f"{path}: header must be {','.join(TRACK_HEADER)}")
+        for lineno, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            try:
+                rows.append(TrackRow(row[0].strip(), float(row[1]), float(row[2]), float(row[3])))
+            except (IndexError, ValueError):
+                raise ValueError(f"{path}:{lineno}: bad row {row!r}") from None
+    return rows
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """A cone or prop placed in the map frame (= the vehicle's start pose)."""
+
+    kind: str
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A scenario's world in the map frame: cones, props and the course-frame start pose."""
+
+    cones: list[PlacedObject]
+    props: list[PlacedObject]
+    start_in_course: tuple[float, float, float]
+
+
+def _to_map(start: tuple[float, float, float], x: float, y: float) -> tuple[float, float]:
+    sx, sy, syaw = start
+    c, s = math.cos(syaw), math.sin(syaw)
+    dx, dy = x - sx, y - sy
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+def _course_cones(
+    scenario: Scenario, scenario_path: Path, rng: np.random.Generator
+) -> tuple[list[tuple[str, float, float]], tuple[float, float, float] | None]:
+    course = scenario.course
+    if isinstance(course, SlalomCourse):
+        x = course.first_cone_m + course.spacing_m * np.arange(course.count)
+        x = x + rng.uniform(-course.spacing_jitter_m, course.spacing_jitter_m, course.count)
+        y = rng.uniform(-course.lateral_jitter_m, course.lateral_jitter_m, course.count)
+        sx, sy, syaw = (
+            scenario.vehicle.start.x_m,
+            scenario.vehicle.start.y_m,
+            math.radians(scenario.vehicle.start.yaw_deg),
+        )
+        c, s = math.cos(syaw), math.sin(syaw)
+        # The slalom generator lays cones along the start heading.
+        cones = [(course.cone, sx + c * xi - s * yi, sy + s * xi + c * yi) for xi, yi in zip(x, y)]
+        return cones, None
+    if isinstance(course, ListCourse):
+        return [(c.kind, c.x_m, c.y_m) for c in course.cones], None
+    rows = read_track_csv(_track_path(scenario_path, course.file))
+    kind_of = {
+        "blue": "fs_small_blue",
+        "yellow": "fs_small_yellow",
+        "orange": "fs_small_orange",
+        "big_orange": "fs_large_orange",
+    }
+    picked = [r for r in rows if r.tag in course.tags][course.first :: course.stride]
+    if course.limit:
+        picked = picked[: course.limit]
+    start = next(((r.x_m, r.y_m, r.direction_rad) for r in rows if r.tag == "car_start"), None)
+    return [(kind_of[r.tag], r.x_m, r.y_m) for r in picked], start
+
+
+def build_layout(scenario: Scenario, scenario_path: Path, rng: np.random.Generator) -> Layout:
+    """Places the course's cones and the props in the map frame (= start pose).
+
+    Args:
+        scenario: the validated scenario.
+        scenario_path: its file (track paths are relative to it).
+        rng: the course's random stream (slalom jitter).
+    """
+    cones_course, track_start = _course_cones(scenario, scenario_path, rng)
+    st = scenario.vehicle.start
+    start = (st.x_m, st.y_m, math.radians(st.yaw_deg))
+    if track_start is not None and "start" not in scenario.vehicle.model_fields_set:
+        start = track_start
+    cones = [PlacedObject(k, *_to_map(start, x, y)) for k, x, y in cones_course]
+    props = [
+        PlacedObject(p.kind, *_to_map(start, p.x_m, p.y_m), math.radians(p.yaw_deg) - start[2])
+        for p in scenario.props
+    ]
+    return Layout(cones=cones, props=props, start_in_course=start)
+
+
+def list_scenarios() -> list[Path]:
+    """Every scenario file shipped in ``scenarios/``."""
+    return sorted(SCENARIO_DIR.glob("*.toml"))

@@ -1,0 +1,319 @@
+"""World assembly with ``mujoco.MjSpec``: the eRod, cones and props in the map frame.
+
+The world frame *is* the map frame: the vehicle starts at the origin with zero yaw and the
+course and props are transformed into that frame before they are placed
+(``conesim.scenario.build_layout``). The eRod model file is the root spec (it brings its
+actuators, cameras and parameters); ground, sky and sun are added; one cone spec is
+attached per cone and one prop spec per prop, each with its own name prefix.
+
+Geom conventions (see ``assets/*/README.md``): group 0 = world geometry that is both seen
+and collides (what the LiDAR hits); the ego vehicle's geoms are in groups 2 (visual) and
+3 (collision). ``geom_user[:, 0]`` is the LiDAR reflectivity 0-255.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import Pose2D
+
+ASSET_DIR = Path(__file__).resolve().parents[1] / "assets"
+CONE_KINDS = (
+    "thesis_cone",
+    "fs_small_blue",
+    "fs_small_yellow",
+    "fs_small_orange",
+    "fs_large_orange",
+)
+PROP_KINDS = (
+    "parked_car",
+    "number_plate",
+    "street_lamp",
+    "pole",
+    "orange_bin",
+    "traffic_sign",
+    "facade",
+)
+GROUND_REFLECTIVITY = 12.0  # asphalt, Velodyne calibrated reflectivity (diffuse 0-100)
+#: geomgroup mask for the LiDAR: world geometry only (group 0)
+WORLD_GEOMGROUP = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+
+
+class LightingConfig(BaseModel):
+    """Sun and ambient light. Degrees here because people edit them in scenario files."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    sun_azimuth_deg: float = Field(135.0, ge=-360.0, le=360.0)
+    sun_elevation_deg: float = Field(50.0, ge=5.0, le=90.0)
+    sun_intensity: float = Field(0.7, ge=0.0, le=1.5)
+    ambient: float = Field(0.35, ge=0.0, le=1.0)
+    shadows: bool = False
+    shadow_size_px: int = Field(2048, ge=256, le=8192)
+
+
+class PhysicsConfig(BaseModel):
+    """Physics step; 500 Hz or finer."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    timestep_s: float = Field(0.002, gt=0.0, le=0.002)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A cone or prop placed in the map frame."""
+
+    kind: str
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """The eRod's parameters, read from the model's ``<custom>`` numerics."""
+
+    wheelbase_m: float
+    track_m: float
+    wheel_radius_m: float
+    footprint_m: tuple[float, float, float, float]  # x_min, x_max, y_min, y_max in base
+    steer_lock_rad: float
+    steer_rate_radps: float
+    steer_delay_s: float
+    max_speed_mps: float
+    max_accel_mps2: float
+    max_decel_mps2: float
+    mass_kg: float
+
+
+def _numeric(model: mujoco.MjModel, name: str) -> np.ndarray:
+    nid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+    if nid < 0:
+        raise KeyError(f"assets/erod/model.xml: missing <numeric name='{name}'>")
+    adr, size = model.numeric_adr[nid], model.numeric_size[nid]
+    return np.array(model.numeric_data[adr : adr + size])
+
+
+def read_vehicle_params(model: mujoco.MjModel) -> VehicleParams:
+    """Reads :class:`VehicleParams` from a compiled model that contains the eRod."""
+
+    def one(name: str) -> float:
+        return float(_numeric(model, f"erod_{name}")[0])
+
+    fp = _numeric(model, "erod_footprint_m")
+    return VehicleParams(
+        wheelbase_m=one("wheelbase_m"),
+        track_m=one("track_m"),
+        wheel_radius_m=one("wheel_radius_m"),
+        footprint_m=(float(fp[0]), float(fp[1]), float(fp[2]), float(fp[3])),
+        steer_lock_rad=one("steer_lock_rad"),
+        steer_rate_radps=one("steer_rate_radps"),
+        steer_delay_s=one("steer_delay_s"),
+        max_speed_mps=one("max_speed_mps"),
+        max_accel_mps2=one("max_accel_mps2"),
+        max_decel_mps2=one("max_decel_mps2"),
+        mass_kg=one("mass_kg"),
+    )
+
+
+def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.55, 0.7, 0.9],
+        rgb2=[0.95, 0.97, 1.0],
+        width=256,
+        height=256,
+    )
+    spec.add_texture(
+        name="asphalt",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_FLAT,
+        rgb1=[0.30, 0.30, 0.31],
+        rgb2=[0.30, 0.30, 0.31],
+        mark=mujoco.mjtMark.mjMARK_RANDOM,
+        markrgb=[0.36, 0.36, 0.37],
+        random=0.25,
+        width=512,
+        height=512,
+    )
+    mat = spec.add_material(name="asphalt", texrepeat=[40, 40], reflectance=0.0)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "asphalt"
+    ground = spec.worldbody.add_geom(
+        name="ground",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[400.0, 400.0, 0.1],
+        material="asphalt",
+        group=0,
+    )
+    ground.userdata = [GROUND_REFLECTIVITY]
+    az, el = math.radians(lighting.sun_azimuth_deg), math.radians(lighting.sun_elevation_deg)
+    # The sun shines *from* (azimuth, elevation): its direction points the other way.
+    direction = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    i = lighting.sun_intensity
+    spec.worldbody.add_light(
+        name="sun",
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        pos=[0.0, 0.0, 50.0],
+        dir=direction,
+        diffuse=[i, i, i],
+        specular=[0.1, 0.1, 0.1],
+        castshadow=lighting.shadows,
+    )
+    a = lighting.ambient
+    spec.visual.headlight.ambient = [a, a, a]
+    spec.visual.headlight.diffuse = [0.1, 0.1, 0.1]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+    spec.visual.quality.shadowsize = lighting.shadow_size_px
+    spec.visual.map.znear = 0.01
+    spec.visual.map.zfar = 2000.0
+    spec.stat.extent = 50.0
+
+
+@dataclass
+class World:
+    """A compiled world and the ids the rest of ``sim`` needs, resolved once."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    vehicle: VehicleParams
+    cones: list[Placement]
+    props: list[Placement]
+    chassis_body_id: int
+    ego_body_ids: np.ndarray
+    cone_body_ids: np.ndarray
+    cone_qpos_adr: np.ndarray
+    geom_cone_index: np.ndarray  # (ngeom,) cone index or -1
+    geom_prop_index: np.ndarray  # (ngeom,) prop index or -1
+    geom_reflectivity: np.ndarray  # (ngeom,) 0-255
+    lidar_site_id: int
+    camera_site_id: int
+    base_site_id: int
+
+    def vehicle_pose(self) -> Pose2D:
+        """The true pose of ``base`` (rear-axle centre on the ground) in ``map``."""
+        xpos = self.data.site_xpos[self.base_site_id]
+        xmat = self.data.site_xmat[self.base_site_id].reshape(3, 3)
+        yaw = math.atan2(xmat[1, 0], xmat[0, 0])
+        return Pose2D(float(xpos[0]), float(xpos[1]), yaw, float(self.data.time))
+
+    def vehicle_speed_mps(self) -> float:
+        """True forward speed of ``base`` (m/s, + forward)."""
+        vel = np.zeros(6)
+        mujoco.mj_objectVelocity(
+            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.base_site_id, vel, 1
+        )
+        return float(vel[3])
+
+    def cone_positions_xyz(self) -> np.ndarray:
+        """(N, 3) true cone base-centre positions in ``map``."""
+        return self.data.xpos[self.cone_body_ids].copy()
+
+    def cone_tilt_rad(self) -> np.ndarray:
+        """(N,) angle between each cone's axis and the vertical."""
+        zz = self.data.xmat[self.cone_body_ids][:, 8]
+        return np.arccos(np.clip(zz, -1.0, 1.0))
+
+
+def _attach(parent: mujoco.MjSpec, path: Path, body: str, prefix: str, pl: Placement) -> None:
+    child = mujoco.MjSpec.from_file(str(path))
+    q = [math.cos(pl.yaw_rad / 2), 0.0, 0.0, math.sin(pl.yaw_rad / 2)]
+    frame = parent.worldbody.add_frame(pos=[pl.x_m, pl.y_m, 0.0], quat=q)
+    frame.attach_body(child.body(body), prefix, "")
+
+
+def build_spec(
+    cones: Sequence[Placement],
+    props: Sequence[Placement],
+    lighting: LightingConfig,
+    physics: PhysicsConfig,
+) -> mujoco.MjSpec:
+    """Builds the world's MjSpec (not compiled)."""
+    spec = mujoco.MjSpec.from_file(str(ASSET_DIR / "erod" / "model.xml"))
+    spec.option.timestep = physics.timestep_s
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    _add_environment(spec, lighting)
+    for i, c in enumerate(cones):
+        if c.kind not in CONE_KINDS:
+            raise ValueError(f"unknown cone kind {c.kind!r}; allowed: {', '.join(CONE_KINDS)}")
+        _attach(spec, ASSET_DIR / "cones" / f"{c.kind}.xml", "cone", f"cone{i}_", c)
+    for j, p in enumerate(props):
+        if p.kind not in PROP_KINDS:
+            raise ValueError(f"unknown prop kind {p.kind!r}; allowed: {', '.join(PROP_KINDS)}")
+        _attach(spec, ASSET_DIR / "props" / f"{p.kind}.xml", "prop", f"prop{j}_", p)
+    return spec
+
+
+def _subtree_bodies(model: mujoco.MjModel, root: int) -> np.ndarray:
+    ids = [b for b in range(model.nbody) if _is_descendant(model, b, root)]
+    return np.array(ids, dtype=np.int32)
+
+
+def _is_descendant(model: mujoco.MjModel, body: int, root: int) -> bool:
+    while body > 0:
+        if body == root:
+            return True
+        body = int(model.body_parentid[body])
+    return root == 0
+
+
+def build_world(
+    cones: Sequence[Placement],
+    props: Sequence[Placement],
+    lighting: LightingConfig | None = None,
+    physics: PhysicsConfig | None = None,
+) -> World:
+    """Builds and compiles the world; the vehicle rests at the origin facing +x.
+
+    Args:
+        cones: cone placements in ``map``.
+        props: prop placements in ``map``.
+        lighting: sun and ambient.
+        physics: time step.
+    """
+    spec = build_spec(cones, props, lighting or LightingConfig(), physics or PhysicsConfig())
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    chassis = model.body("erod").id
+    cone_ids = np.array([model.body(f"cone{i}_cone").id for i in range(len(cones))], np.int32)
+    geom_cone = np.full(model.ngeom, -1, dtype=np.int32)
+    geom_prop = np.full(model.ngeom, -1, dtype=np.int32)
+    for i, b in enumerate(cone_ids):
+        geom_cone[model.geom_bodyid == b] = i
+    for j in range(len(props)):
+        bodies = _subtree_bodies(model, model.body(f"prop{j}_prop").id)
+        geom_prop[np.isin(model.geom_bodyid, bodies)] = j
+    refl = (
+        model.geom_user[:, 0].astype(np.float64)
+        if model.nuser_geom > 0
+        else np.zeros(model.ngeom)
+    )
+    return World(
+        model=model,
+        data=data,
+        vehicle=read_vehicle_params(model),
+        cones=list(cones),
+        props=list(props),
+        chassis_body_id=chassis,
+        ego_body_ids=_subtree_bodies(model, chassis),
+        cone_body_ids=cone_ids,
+        cone_qpos_adr=np.array(
+            [model.jnt_qposadr[model.body_jntadr[b]] for b in cone_ids], dtype=np.int32
+        ),
+        geom_cone_index=geom_cone,
+        geom_prop_index=geom_prop,
+        geom_reflectivity=refl,
+        lidar_site_id=model.site("lidar").id,
+        camera_site_id=model.site("camera").id,
+        base_site_id=model.site("base").id,
+    )

@@ -1,0 +1,56 @@
+"""The closed loop on ground truth: slalom_10 succeeds, and runs are deterministic."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conesim.loop import ClosedLoop
+from conesim.scenario import load_scenario
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_slalom_10_at_5_mps_succeeds(seed: int) -> None:
+    scenario, path = load_scenario("slalom_10")
+    assert scenario.vehicle.target_speed_mps == 5.0
+    m = ClosedLoop(scenario, path, seed=seed).run().metrics
+    assert m["cones_hit"] == 0, m
+    assert m["wrong_side"] == 0, m
+    assert m["cones_passed"] == 10, m
+    assert m["success"], m
+    # The planner's offset is 1.5 m; the car is 1.62 m wide (0.81 m half width) and the
+    # cone base 0.145 m: at best 1.5 - 0.81 - 0.145 = 0.545 m. Demand at least 0.1 m.
+    assert m["min_clearance_m"] > 0.1, m
+
+
+def _strip_timing(m: dict) -> dict:
+    return {k: v for k, v in m.items() if k not in ("timing_ms", "wall_time_s", "real_time_factor")}
+
+
+def test_same_seed_same_results_json(tmp_path: Path) -> None:
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"run{i}"
+        r = subprocess.run(
+            [sys.executable, "-m", "conesim", "run", "slalom_2", "--seed", "3",
+             "--out", str(out), "--quiet"],
+            capture_output=True, text=True,
+        )
+        assert r.returncode == 0, r.stderr
+        outs.append(json.loads((out / "results.json").read_text()))
+        assert (out / "map.png").stat().st_size > 10_000
+    assert _strip_timing(outs[0]) == _strip_timing(outs[1])
+    for key in ("success", "cones_hit", "cones_passed", "wrong_side", "min_clearance_m",
+                "real_time_factor", "timing_ms"):
+        assert key in outs[0]
+
+
+def test_different_seed_moves_the_cones() -> None:
+    scenario, path = load_scenario("slalom_10")
+    a = ClosedLoop(scenario, path, seed=0).initial_cones_xyz
+    b = ClosedLoop(scenario, path, seed=1).initial_cones_xyz
+    assert (abs(a - b) > 1e-6).any()
