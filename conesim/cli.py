@@ -80,8 +80,10 @@ def _summary_table(m: dict[str, Any]):
         ("wrong side", str(m["wrong_side"])),
         ("cones mapped (false)", f"{m['cones_mapped']} ({m['false_cones_in_map']})"),
         ("min clearance (m)", _fmt(m["min_clearance_m"])),
-        ("lateral error mean / max (m)",
-         f"{_fmt(m['lateral_error_mean_m'])} / {_fmt(m['lateral_error_max_m'])}"),
+        (
+            "lateral error mean / max (m)",
+            f"{_fmt(m['lateral_error_mean_m'])} / {_fmt(m['lateral_error_max_m'])}",
+        ),
         ("distance (m)", _fmt(m["distance_m"], 1)),
         ("sim time (s)", _fmt(m["sim_time_s"], 1)),
         ("real-time factor", _fmt(m["real_time_factor"], 1)),
@@ -136,9 +138,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    r = sub.add_parser("run", help="run a scenario headless and write results.json + map.png",
-                       description="Run one scenario closed loop, headless. SCENARIO is a "
-                       "file or a name in scenarios/ (e.g. slalom_10).")
+    r = sub.add_parser(
+        "run",
+        help="run a scenario headless and write results.json + map.png",
+        description="Run one scenario closed loop, headless. SCENARIO is a "
+        "file or a name in scenarios/ (e.g. slalom_10).",
+    )
     r.add_argument("scenario", metavar="SCENARIO")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
@@ -147,8 +152,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
-    v = sub.add_parser("validate", help="check scenario files without running them",
-                       description="Validate scenario files; exit 2 if any is malformed.")
+    v = sub.add_parser(
+        "validate",
+        help="check scenario files without running them",
+        description="Validate scenario files; exit 2 if any is malformed.",
+    )
     v.add_argument("files", nargs="+", metavar="FILE")
     v.set_defaults(func=cmd_validate)
     return p

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 import zlib
 from collections import defaultdict
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ import mujoco
 import numpy as np
 
 from conesim import metrics
-from conesim.msgs import Path2D, Pose2D, VehicleCommand
+from conesim.msgs import ConeDetection, Path2D, Pose2D, VehicleCommand
 from conesim.scenario import Scenario, build_layout
 from conesim.stack.control.pure_pursuit import PurePursuitController
 from conesim.stack.estimation.base import Estimator
@@ -44,7 +45,9 @@ MAP_TO_TRUTH_RADIUS_M = 2.0
 
 def component_rng(seed: int, name: str) -> np.random.Generator:
     """An independent, reproducible random stream for one named component of a run."""
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()),)))
+    return np.random.default_rng(
+        np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()),))
+    )
 
 
 def ticks_for(rate_hz: float, timestep_s: float, what: str) -> int:
@@ -53,8 +56,7 @@ def ticks_for(rate_hz: float, timestep_s: float, what: str) -> int:
     n = round(ticks)
     if n < 1 or abs(ticks - n) > 1e-6:
         raise ValueError(
-            f"{what}: rate {rate_hz} Hz is not a whole number of physics steps of "
-            f"{timestep_s} s"
+            f"{what}: rate {rate_hz} Hz is not a whole number of physics steps of {timestep_s} s"
         )
     return n
 
@@ -89,6 +91,8 @@ class ClosedLoop:
         scenario_path: its file (track CSVs are resolved relative to it).
         seed: overrides ``scenario.seed`` when given.
         control_rate_hz: rate of the planner / controller step.
+        observers: callables run after every control period with the loop (viewers,
+            recorders); they must not change the simulation.
     """
 
     def __init__(
@@ -97,6 +101,7 @@ class ClosedLoop:
         scenario_path: Path,
         seed: int | None = None,
         control_rate_hz: float = CONTROL_RATE_HZ,
+        observers: Sequence[Callable[[ClosedLoop], None]] = (),
     ) -> None:
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else int(seed)
@@ -123,6 +128,8 @@ class ClosedLoop:
         self.timing = Timing()
         self.last_command = VehicleCommand(0.0, 0.0, 0.0)
         self.done = False
+        self.last_detections: list[ConeDetection] = []
+        self.observers = list(observers)
 
         self.initial_cones_xyz = self.world.cone_positions_xyz()
         n = len(self.initial_cones_xyz)
@@ -133,22 +140,40 @@ class ClosedLoop:
         self._wall_start = time.perf_counter()
 
     # -- one control period ------------------------------------------------------------
-    def _sense_and_plan(self) -> Pose2D:
+    # Each stage is its own method so that sensors, perception and estimation sources
+    # plug in at one place each.
+    def _update_estimate(self) -> Pose2D:
+        """Feeds the estimator the pose/odometry messages due now; returns its estimate."""
         t0 = time.perf_counter()
         self.estimator.on_pose(self.pose_sensor.measure())
         pose = self.estimator.pose()
+        self.timing.add("estimation", time.perf_counter() - t0)
+        return pose
+
+    def _perceive(self, pose: Pose2D) -> list[ConeDetection] | None:
+        """Cone detections in ``base`` if the perception front end produced any now."""
+        if self.tick % self.detector_ticks != 0:
+            return None
+        t0 = time.perf_counter()
+        detections = self.detector.detect()
+        self.timing.add("perception", time.perf_counter() - t0)
+        return detections
+
+    def _map_and_plan(self, pose: Pose2D, detections: list[ConeDetection] | None) -> None:
+        if detections is None:
+            return
+        self.last_detections = detections
+        t0 = time.perf_counter()
+        new = self.cone_map.add(pose, detections)
         t1 = time.perf_counter()
-        self.timing.add("estimation", t1 - t0)
-        if self.tick % self.detector_ticks == 0:
-            detections = self.detector.detect()
-            t2 = time.perf_counter()
-            self.timing.add("perception", t2 - t1)
-            new = self.cone_map.add(pose, detections)
-            t3 = time.perf_counter()
-            self.timing.add("mapping", t3 - t2)
-            if len(new) or self.tick == 0:
-                self.path = self.planner.update(self.cone_map.cones_xy_map_m, pose)
-                self.timing.add("planning", time.perf_counter() - t3)
+        self.timing.add("mapping", t1 - t0)
+        if len(new) or self.tick == 0:
+            self.path = self.planner.update(self.cone_map.cones_xy_map_m, pose)
+            self.timing.add("planning", time.perf_counter() - t1)
+
+    def _sense_and_plan(self) -> Pose2D:
+        pose = self._update_estimate()
+        self._map_and_plan(pose, self._perceive(pose))
         return pose
 
     def control_step(self, command: VehicleCommand | None = None) -> VehicleCommand:
@@ -181,6 +206,8 @@ class ClosedLoop:
         self.timing.add("physics", time.perf_counter() - t1)
         if self._course_complete(pose, speed, auto):
             self.done = True
+        for observe in self.observers:
+            observe(self)
         return cmd
 
     def _watch_cones(self) -> None:
@@ -328,10 +355,6 @@ def cone_radius_m(world: World) -> np.ndarray:
     out = np.zeros(len(world.cone_body_ids))
     for i, b in enumerate(world.cone_body_ids):
         geoms = np.flatnonzero(m.geom_bodyid == b)
-        half = [
-            np.abs(m.geom_pos[g, :2]).max() + m.geom_aabb[g, 3:5].max() for g in geoms
-        ]
+        half = [np.abs(m.geom_pos[g, :2]).max() + m.geom_aabb[g, 3:5].max() for g in geoms]
         out[i] = max(half) if half else 0.0
     return out
-
-

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import csv
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
+import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
@@ -257,7 +257,10 @@ def _course_cones(
         )
         c, s = math.cos(syaw), math.sin(syaw)
         # The slalom generator lays cones along the start heading.
-        cones = [(course.cone, sx + c * xi - s * yi, sy + s * xi + c * yi) for xi, yi in zip(x, y)]
+        cones = [
+            (course.cone, sx + c * xi - s * yi, sy + s * xi + c * yi)
+            for xi, yi in zip(x, y, strict=True)
+        ]
         return cones, None
     if isinstance(course, ListCourse):
         return [(c.kind, c.x_m, c.y_m) for c in course.cones], None

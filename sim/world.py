@@ -294,9 +294,7 @@ def build_world(
         bodies = _subtree_bodies(model, model.body(f"prop{j}_prop").id)
         geom_prop[np.isin(model.geom_bodyid, bodies)] = j
     refl = (
-        model.geom_user[:, 0].astype(np.float64)
-        if model.nuser_geom > 0
-        else np.zeros(model.ngeom)
+        model.geom_user[:, 0].astype(np.float64) if model.nuser_geom > 0 else np.zeros(model.ngeom)
     )
     return World(
         model=model,

@@ -36,16 +36,34 @@ def test_same_seed_same_results_json(tmp_path: Path) -> None:
     for i in range(2):
         out = tmp_path / f"run{i}"
         r = subprocess.run(
-            [sys.executable, "-m", "conesim", "run", "slalom_2", "--seed", "3",
-             "--out", str(out), "--quiet"],
-            capture_output=True, text=True,
+            [
+                sys.executable,
+                "-m",
+                "conesim",
+                "run",
+                "slalom_2",
+                "--seed",
+                "3",
+                "--out",
+                str(out),
+                "--quiet",
+            ],
+            capture_output=True,
+            text=True,
         )
         assert r.returncode == 0, r.stderr
         outs.append(json.loads((out / "results.json").read_text()))
         assert (out / "map.png").stat().st_size > 10_000
     assert _strip_timing(outs[0]) == _strip_timing(outs[1])
-    for key in ("success", "cones_hit", "cones_passed", "wrong_side", "min_clearance_m",
-                "real_time_factor", "timing_ms"):
+    for key in (
+        "success",
+        "cones_hit",
+        "cones_passed",
+        "wrong_side",
+        "min_clearance_m",
+        "real_time_factor",
+        "timing_ms",
+    ):
         assert key in outs[0]
 
 

@@ -23,36 +23,82 @@ def plot_map(result, out_path: Path, title: str | None = None) -> Path:
     fig, ax = plt.subplots(figsize=(11, 5.5), dpi=110)
     for p in result.props:
         ax.plot(p.x_m, p.y_m, "s", color=PROP_COLOURS.get(p.kind, "#888888"), ms=7, alpha=0.7)
-        ax.annotate(p.kind, (p.x_m, p.y_m), fontsize=6, color="#555555",
-                    xytext=(3, 3), textcoords="offset points")
+        ax.annotate(
+            p.kind,
+            (p.x_m, p.y_m),
+            fontsize=6,
+            color="#555555",
+            xytext=(3, 3),
+            textcoords="offset points",
+        )
     true_xy, hit = result.true_cones_xy_m, result.hit
     if len(true_xy):
-        ax.scatter(true_xy[~hit, 0], true_xy[~hit, 1], s=60, c="orange", edgecolors="k",
-                   linewidths=0.6, label="true cones", zorder=3)
+        ax.scatter(
+            true_xy[~hit, 0],
+            true_xy[~hit, 1],
+            s=60,
+            c="orange",
+            edgecolors="k",
+            linewidths=0.6,
+            label="true cones",
+            zorder=3,
+        )
         if hit.any():
-            ax.scatter(true_xy[hit, 0], true_xy[hit, 1], s=110, c="orange", edgecolors="red",
-                       linewidths=2.0, label="hit cones", zorder=3)
+            ax.scatter(
+                true_xy[hit, 0],
+                true_xy[hit, 1],
+                s=110,
+                c="orange",
+                edgecolors="red",
+                linewidths=2.0,
+                label="hit cones",
+                zorder=3,
+            )
             fx = result.final_cones_xy_m[hit]
-            ax.scatter(fx[:, 0], fx[:, 1], s=30, marker="v", c="red", zorder=3,
-                       label="hit cones, final")
+            ax.scatter(
+                fx[:, 0], fx[:, 1], s=30, marker="v", c="red", zorder=3, label="hit cones, final"
+            )
     if len(result.path_xy_m):
-        ax.plot(result.path_xy_m[:, 0], result.path_xy_m[:, 1], ".", color="limegreen",
-                ms=3, label="planned path (believed)")
+        ax.plot(
+            result.path_xy_m[:, 0],
+            result.path_xy_m[:, 1],
+            ".",
+            color="limegreen",
+            ms=3,
+            label="planned path (believed)",
+        )
     if len(result.est_traj):
-        ax.plot(result.est_traj[:, 0], result.est_traj[:, 1], ".", color="red", ms=2,
-                label="driven path (believed)")
-        ax.plot(result.true_traj[:, 0], result.true_traj[:, 1], "-", color="k", lw=0.8,
-                label="driven path (true)")
+        ax.plot(
+            result.est_traj[:, 0],
+            result.est_traj[:, 1],
+            ".",
+            color="red",
+            ms=2,
+            label="driven path (believed)",
+        )
+        ax.plot(
+            result.true_traj[:, 0],
+            result.true_traj[:, 1],
+            "-",
+            color="k",
+            lw=0.8,
+            label="driven path (true)",
+        )
     if len(result.map_cones_xy_m):
         mx = result.map_cones_xy_m
         ax.plot(mx[:, 0], mx[:, 1], "x", color="navy", ms=10, mew=2, label="mapped cones")
     m = result.metrics
     verdict = "SUCCESS" if m["success"] else "FAILED"
-    ax.set_title(title or (
-        f"{result.scenario_name} seed {m['seed']}: {verdict} - hit {m['cones_hit']}, "
-        f"wrong side {m['wrong_side']}, passed {m['cones_passed']}/{m['cones_total']}, "
-        f"min clearance {m['min_clearance_m']:.2f} m" if m["min_clearance_m"] is not None
-        else result.scenario_name))
+    ax.set_title(
+        title
+        or (
+            f"{result.scenario_name} seed {m['seed']}: {verdict} - hit {m['cones_hit']}, "
+            f"wrong side {m['wrong_side']}, passed {m['cones_passed']}/{m['cones_total']}, "
+            f"min clearance {m['min_clearance_m']:.2f} m"
+            if m["min_clearance_m"] is not None
+            else result.scenario_name
+        )
+    )
     ax.set_xlabel("x [m] (map = start pose)")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
