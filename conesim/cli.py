@@ -53,7 +53,7 @@ def _load(name: str):
 def cmd_validate(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    console = Console()
+    console = Console(soft_wrap=True)
     bad = 0
     for f in args.files:
         try:

@@ -130,6 +130,7 @@ class ClosedLoop:
         self.done = False
         self.last_detections: list[ConeDetection] = []
         self.observers = list(observers)
+        self.tick_hooks: list[Callable[[], None]] = []
 
         self.initial_cones_xyz = self.world.cone_positions_xyz()
         n = len(self.initial_cones_xyz)
@@ -198,10 +199,7 @@ class ClosedLoop:
         self.last_command = cmd
         self._log(pose, speed, cmd)
         t1 = time.perf_counter()
-        for _ in range(self.control_ticks):
-            self.actuation.step()
-            mujoco.mj_step(self.world.model, d)
-            self.tick += 1
+        self._advance_physics()
         self._watch_cones()
         self.timing.add("physics", time.perf_counter() - t1)
         if self._course_complete(pose, speed, auto):
@@ -209,6 +207,17 @@ class ClosedLoop:
         for observe in self.observers:
             observe(self)
         return cmd
+
+    def _advance_physics(self) -> None:
+        """Physics ticks until the next control period; ``tick_hooks`` run after each
+        tick (sensors that must sample every physics step, e.g. the LiDAR's slices)."""
+        m, d = self.world.model, self.world.data
+        for _ in range(self.control_ticks):
+            self.actuation.step()
+            mujoco.mj_step(m, d)
+            self.tick += 1
+            for hook in self.tick_hooks:
+                hook()
 
     def _watch_cones(self) -> None:
         d = self.world.data

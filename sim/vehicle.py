@@ -9,7 +9,7 @@ way the car's own low-level controllers would:
   (tan d_in = L / (R - t/2), tan d_out = L / (R + t/2), R = L / tan d);
 - drive: the target speed is clipped to the top speed and approached with the
   acceleration / braking limits; the rear wheels' velocity actuators track
-  ``v_ref / r`` within their torque limit.
+  ``v_ref / r`` within their torque limit, split by an electronic differential.
 """
 
 from __future__ import annotations
@@ -77,9 +77,12 @@ class Actuation:
 
         dv = self._speed_target_mps - self.speed_ref_mps
         self.speed_ref_mps += float(np.clip(dv, -p.max_decel_mps2 * dt, p.max_accel_mps2 * dt))
+        # Electronic differential: each rear wheel at the speed of its own turn radius,
+        # v * (1 -/+ (t / 2) * tan(d) / L) for the left / right wheel.
+        yaw_per_m = math.tan(self.steer_rad) / p.wheelbase_m
         omega = self.speed_ref_mps / p.wheel_radius_m
-        d.ctrl[self._act_drive[0]] = omega
-        d.ctrl[self._act_drive[1]] = omega
+        d.ctrl[self._act_drive[0]] = omega * (1.0 - 0.5 * p.track_m * yaw_per_m)
+        d.ctrl[self._act_drive[1]] = omega * (1.0 + 0.5 * p.track_m * yaw_per_m)
 
 
 def step_physics(world: World, actuation: Actuation) -> None:

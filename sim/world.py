@@ -241,6 +241,9 @@ def build_spec(
     spec = mujoco.MjSpec.from_file(str(ASSET_DIR / "erod" / "model.xml"))
     spec.option.timestep = physics.timestep_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # Resting cones sleep (their islands drop out of the solver) and wake on contact:
+    # ten cones cost ~100 us per step awake, ~35 us asleep.
+    spec.option.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     _add_environment(spec, lighting)
     for i, c in enumerate(cones):
         if c.kind not in CONE_KINDS:

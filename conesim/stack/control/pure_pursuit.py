@@ -1,0 +1,292 @@
+"""Pure pursuit path tracking on the rear-axle reference point.
+
+Source: R. C. Coulter, "Implementation of the Pure Pursuit Path Tracking Algorithm",
+Carnegie Mellon University, CMU-RI-TR-92-01, 1992. The goal point is where the path
+leaves the circle of radius ``Ld`` (the lookahead) around the rear-axle centre, searched
+forward from the last goal; the arc through the goal point has curvature
+``2 sin(alpha) / Ld`` and the kinematic bicycle steers ``atan(L * curvature)``.
+
+Speed (an addition to Coulter, as in Autoware's pure pursuit): the target speed is capped
+so that the lateral acceleration on the path curvature ahead stays below
+``max_lateral_accel_mps2`` (reachable by braking at ``max_decel_mps2``), and ramps to
+zero so the car stops ``stop_distance_m`` before the path end.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import Path2D, Pose2D, VehicleCommand, wrap_angle
+
+
+class PurePursuitConfig(BaseModel):
+    """Configuration of the pure pursuit controller.
+
+    Attributes:
+        wheelbase_m: distance (m) from the rear to the front axle.
+        lookahead_gain_s: speed gain (s) of the lookahead, ``Ld = gain * v + min``.
+        lookahead_min_m: smallest lookahead (m).
+        lookahead_max_m: largest lookahead (m).
+        max_steer_rad: steering angle limit (rad), both sides.
+        max_lateral_accel_mps2: lateral acceleration (m/s^2) allowed on the path ahead.
+        max_decel_mps2: braking deceleration (m/s^2) used for the curvature preview and
+            the stop ramp.
+        stop_distance_m: the car is brought to a stop this far (m) before the path end.
+        curvature_stencil_m: half-width (m) of the three-point curvature stencil; wider
+            than the point spacing so that single-point kinks do not read as sharp turns.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    wheelbase_m: float = Field(2.1, gt=0.1, le=10.0)
+    lookahead_gain_s: float = Field(0.3, ge=0.0, le=5.0)
+    lookahead_min_m: float = Field(2.5, gt=0.0, le=50.0)
+    lookahead_max_m: float = Field(15.0, gt=0.0, le=100.0)
+    max_steer_rad: float = Field(0.5, gt=0.0, le=1.5)
+    max_lateral_accel_mps2: float = Field(3.0, gt=0.0, le=20.0)
+    max_decel_mps2: float = Field(3.0, gt=0.0, le=20.0)
+    stop_distance_m: float = Field(0.5, ge=0.0, le=50.0)
+    curvature_stencil_m: float = Field(1.5, gt=0.0, le=20.0)
+
+
+def pure_pursuit_steer(pose: Pose2D, target_xy_map_m: np.ndarray, wheelbase_m: float) -> float:
+    """Steering angle that puts the rear axle on the arc through the target point.
+
+    Args:
+        pose: pose of ``base`` (rear-axle centre) in ``map``.
+        target_xy_map_m: (2,) goal point in ``map`` (m).
+        wheelbase_m: wheelbase (m).
+
+    Returns:
+        Bicycle steering angle (rad, + = left): ``atan(2 L sin(alpha) / Ld)``, ``alpha``
+        the bearing of the target in ``base`` and ``Ld`` its distance; 0 at the target.
+    """
+    x_m, y_m = pose.transform_to_base(np.asarray(target_xy_map_m, dtype=np.float64))[0]
+    distance_m = float(np.hypot(x_m, y_m))
+    if distance_m < 1e-9:
+        return 0.0
+    alpha_rad = np.arctan2(y_m, x_m)
+    return float(np.arctan(2.0 * wheelbase_m * np.sin(alpha_rad) / distance_m))
+
+
+def find_lookahead_point(
+    path_xy: np.ndarray, pose: Pose2D, lookahead_m: float, start_index: int
+) -> tuple[np.ndarray, int]:
+    """Finds the goal point where the path leaves the lookahead circle.
+
+    The search runs forward from ``start_index`` (never backwards): the goal lies on the
+    first segment ``[i, i + 1]``, ``i >= start_index``, that crosses the circle of
+    radius ``lookahead_m`` around the pose from inside to outside, interpolated on it.
+
+    Args:
+        path_xy: (N, 2) path points in ``map`` (m).
+        pose: pose of ``base`` in ``map``.
+        lookahead_m: lookahead distance ``Ld`` (m).
+        start_index: first path index to consider.
+
+    Returns:
+        ``(xy, index)``: the (2,) goal point and the index of the segment start it lies
+        on. If the rest of the path is inside the circle, the last point and N - 1; if
+        it is all outside (the car is far off the path), the nearest remaining point.
+    """
+    path = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
+    start = int(np.clip(start_index, 0, len(path) - 1))
+    center = np.array([pose.x_m, pose.y_m])
+    p0 = path[start:-1]
+    d = path[start + 1 :] - p0
+    f = p0 - center
+    a = np.einsum("ij,ij->i", d, d)
+    b = 2.0 * np.einsum("ij,ij->i", f, d)
+    c = np.einsum("ij,ij->i", f, f) - lookahead_m**2
+    disc = b * b - 4.0 * a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_exit = (-b + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
+    crossing = (disc >= 0.0) & (a > 0.0) & (t_exit >= 0.0) & (t_exit <= 1.0)
+    if np.any(crossing):
+        j = int(np.argmax(crossing))
+        return p0[j] + t_exit[j] * d[j], start + j
+    rest = path[start:]
+    dist = np.hypot(rest[:, 0] - center[0], rest[:, 1] - center[1])
+    if np.all(dist <= lookahead_m):
+        return path[-1].copy(), len(path) - 1
+    j = int(np.argmin(dist))
+    return rest[j].copy(), start + j
+
+
+def _nearest_on_segments(path_xy: np.ndarray, xy: np.ndarray) -> tuple[int, float, float]:
+    """Nearest point of a polyline to ``xy``: (segment index, t in [0, 1], distance)."""
+    p0 = path_xy[:-1]
+    d = path_xy[1:] - p0
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    t = np.clip(np.einsum("ij,ij->i", xy - p0, d) / length2, 0.0, 1.0)
+    foot = p0 + t[:, None] * d
+    dist = np.hypot(foot[:, 0] - xy[0], foot[:, 1] - xy[1])
+    j = int(np.argmin(dist))
+    return j, float(t[j]), float(dist[j])
+
+
+def path_curvature_1pm(path_xy: np.ndarray, stencil_points: int) -> np.ndarray:
+    """Unsigned curvature (1/m) at each path point from a three-point (Menger) stencil.
+
+    Args:
+        path_xy: (N, 2) path points (m).
+        stencil_points: k, the stencil uses points ``i - k, i, i + k`` (clipped at ends).
+
+    Returns:
+        (N,) curvature ``4 * area / (a * b * c)`` of the triangle, 0 where degenerate.
+    """
+    n = len(path_xy)
+    i = np.arange(n)
+    a = path_xy[np.clip(i - stencil_points, 0, n - 1)]
+    c = path_xy[np.clip(i + stencil_points, 0, n - 1)]
+    b = path_xy
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    lab = np.hypot(*(b - a).T)
+    lbc = np.hypot(*(c - b).T)
+    lac = np.hypot(*(c - a).T)
+    denom = lab * lbc * lac
+    return np.where(denom > 1e-12, 2.0 * np.abs(cross) / np.maximum(denom, 1e-12), 0.0)
+
+
+class PurePursuitController:
+    """Pure pursuit with a forward-only path index and a curvature / stop speed limit.
+
+    Args:
+        config: controller configuration.
+    """
+
+    def __init__(self, config: PurePursuitConfig | None = None) -> None:
+        self.config = config if config is not None else PurePursuitConfig()
+        self._path: Path2D | None = None
+        self._index = 0
+        self._curvature_1pm = np.zeros(0)
+        self._s_m = np.zeros(0)
+        self.last_target_xy_map_m = np.zeros(2)
+        self.last_lookahead_m = 0.0
+
+    @property
+    def path(self) -> Path2D | None:
+        """The path being tracked (the last one given to :meth:`step`)."""
+        return self._path
+
+    @property
+    def path_index(self) -> int:
+        """Index of the path segment nearest the car (only moves forward on a path)."""
+        return self._index
+
+    def _set_path(self, path: Path2D, pose: Pose2D) -> None:
+        xy = path.xy_map_m
+        self._path = path
+        self._s_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        spacing_m = self._s_m[-1] / max(len(xy) - 1, 1)
+        k = max(1, int(round(self.config.curvature_stencil_m / max(spacing_m, 1e-9))))
+        self._curvature_1pm = path_curvature_1pm(xy, k)
+        self._index = _nearest_on_segments(xy, np.array([pose.x_m, pose.y_m]))[0]
+
+    def _advance_index(self, pose: Pose2D) -> None:
+        """Moves the nearest-segment index forward within a window of the path."""
+        xy = self._path.xy_map_m
+        s_window_m = self._s_m[self._index] + 2.0 * self.config.lookahead_max_m
+        end = int(np.searchsorted(self._s_m, s_window_m)) + 2
+        window = xy[self._index : min(end, len(xy))]
+        if len(window) >= 2:
+            self._index += _nearest_on_segments(window, np.array([pose.x_m, pose.y_m]))[0]
+
+    def _speed_limit_mps(self, speed_mps: float, pose: Pose2D, lookahead_m: float) -> float:
+        cfg = self.config
+        xy = self._path.xy_map_m
+        j, t, _ = _nearest_on_segments(xy[self._index :], np.array([pose.x_m, pose.y_m]))
+        i = self._index + j
+        s_car_m = self._s_m[i] + t * (self._s_m[min(i + 1, len(xy) - 1)] - self._s_m[i])
+        s_remaining_m = self._s_m[-1] - s_car_m
+        v_stop = np.sqrt(2.0 * cfg.max_decel_mps2 * max(s_remaining_m - cfg.stop_distance_m, 0.0))
+        preview_m = lookahead_m + speed_mps**2 / (2.0 * cfg.max_decel_mps2)
+        ahead = (self._s_m >= s_car_m) & (self._s_m <= s_car_m + preview_m)
+        kappa = self._curvature_1pm[ahead]
+        if len(kappa) == 0:
+            return float(v_stop)
+        v_curve = np.sqrt(cfg.max_lateral_accel_mps2 / np.maximum(kappa, 1e-9))
+        ds_m = self._s_m[ahead] - s_car_m
+        v_now = np.sqrt(v_curve**2 + 2.0 * cfg.max_decel_mps2 * ds_m)
+        return float(min(v_stop, np.min(v_now)))
+
+    def step(
+        self, pose: Pose2D, speed_mps: float, path: Path2D, target_speed_mps: float, t_s: float
+    ) -> VehicleCommand:
+        """Computes the command that tracks ``path``.
+
+        Args:
+            pose: pose of ``base`` (rear-axle centre) in ``map``.
+            speed_mps: current speed (m/s), sets the lookahead.
+            path: path in ``map``; a new object resets the index to the nearest point.
+            target_speed_mps: wanted speed (m/s) before the curvature and stop limits.
+            t_s: time stamp for the command (s).
+
+        Returns:
+            The steering angle (rad, clipped to ``max_steer_rad``) and speed (m/s).
+        """
+        cfg = self.config
+        if len(path.xy_map_m) < 2:
+            return VehicleCommand(steer_rad=0.0, speed_mps=0.0, t_s=t_s)
+        if path is not self._path:
+            self._set_path(path, pose)
+        else:
+            self._advance_index(pose)
+        lookahead_m = float(
+            np.clip(
+                cfg.lookahead_gain_s * abs(speed_mps) + cfg.lookahead_min_m,
+                cfg.lookahead_min_m,
+                cfg.lookahead_max_m,
+            )
+        )
+        target, _ = find_lookahead_point(path.xy_map_m, pose, lookahead_m, self._index)
+        self.last_target_xy_map_m = target
+        self.last_lookahead_m = lookahead_m
+        steer_rad = float(
+            np.clip(
+                pure_pursuit_steer(pose, target, cfg.wheelbase_m),
+                -cfg.max_steer_rad,
+                cfg.max_steer_rad,
+            )
+        )
+        speed = min(max(target_speed_mps, 0.0), self._speed_limit_mps(speed_mps, pose, lookahead_m))
+        return VehicleCommand(steer_rad=steer_rad, speed_mps=float(speed), t_s=t_s)
+
+    def cross_track_error_m(self, pose: Pose2D, path: Path2D) -> float:
+        """Signed distance (m) from the rear axle to the nearest point of ``path``.
+
+        Args:
+            pose: pose of ``base`` in ``map``.
+            path: path in ``map``.
+
+        Returns:
+            + when the path lies left of the car, - when right (0 for a short path).
+        """
+        xy = path.xy_map_m
+        if len(xy) < 2:
+            return 0.0
+        car = np.array([pose.x_m, pose.y_m])
+        j, t, dist = _nearest_on_segments(xy, car)
+        d = xy[j + 1] - xy[j]
+        foot = xy[j] + t * d
+        # cross(d, car - foot) > 0: the car is left of the path, so the path is right of it.
+        cross = d[0] * (car[1] - foot[1]) - d[1] * (car[0] - foot[0])
+        return float(-np.sign(cross) * dist)
+
+    def heading_error_rad(self, pose: Pose2D, path: Path2D) -> float:
+        """Path tangent yaw at the nearest segment minus the car's yaw (rad, wrapped).
+
+        Args:
+            pose: pose of ``base`` in ``map``.
+            path: path in ``map``.
+
+        Returns:
+            + when the path heads counter-clockwise of the car (0 for a short path).
+        """
+        xy = path.xy_map_m
+        if len(xy) < 2:
+            return 0.0
+        j, _, _ = _nearest_on_segments(xy, np.array([pose.x_m, pose.y_m]))
+        d = xy[j + 1] - xy[j]
+        return float(wrap_angle(np.arctan2(d[1], d[0]) - pose.yaw_rad))

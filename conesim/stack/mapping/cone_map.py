@@ -1,0 +1,173 @@
+"""Global 2D cone map: first detection wins.
+
+Source: the reference thesis, section "Gridmap"
+(``shared/reference/cone_detection_thesis.tex``). A classified cone's position in
+``base`` is combined with the vehicle pose to give its position in the global frame
+``map`` (the vehicle's start pose). The LiDAR is precise enough that the *first*
+detected position of a cone is kept and every later measurement of the same cone (any
+candidate within ``association_radius_m`` of a mapped cone) is dropped; no statistical
+position estimate is made.
+
+The map is stored as a list of cone positions; :meth:`ConeMap.grid` renders a raster
+"gridmap" view of it for visualisation and for consumers that want cells.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import ConeDetection, Pose2D
+
+
+class ConeMapConfig(BaseModel):
+    """Configuration of the global cone map.
+
+    Attributes:
+        association_radius_m: a detection closer than this (m, in ``map``) to a mapped
+            cone, or to an earlier new cone of the same batch, is the same cone.
+        grid_resolution_m: cell edge (m) of the raster view returned by ``grid``.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    association_radius_m: float = Field(1.0, ge=0.0, le=10.0)
+    grid_resolution_m: float = Field(0.1, gt=0.0, le=5.0)
+
+
+def transform_detections(pose: Pose2D, xy_base_m: np.ndarray) -> np.ndarray:
+    """Transforms detected cone positions from ``base`` to ``map``.
+
+    Args:
+        pose: pose of ``base`` in ``map`` when the cones were detected.
+        xy_base_m: (N, 2) cone base centres in ``base`` (m).
+
+    Returns:
+        (N, 2) float64 cone positions in ``map`` (m).
+    """
+    return pose.transform_to_map(np.asarray(xy_base_m, dtype=np.float64).reshape(-1, 2))
+
+
+def associate_new(
+    cones_xy_map_m: np.ndarray, candidates_xy_map_m: np.ndarray, radius_m: float
+) -> np.ndarray:
+    """Decides which candidates are new cones (first detection wins).
+
+    A candidate is new if it lies farther than ``radius_m`` from every mapped cone and
+    from every earlier candidate of the same batch that was itself found new. Later
+    candidates within the radius are dropped, as the thesis keeps the first position.
+
+    Args:
+        cones_xy_map_m: (M, 2) mapped cones in ``map`` (m); M may be 0.
+        candidates_xy_map_m: (N, 2) candidate cones in ``map`` (m), in detection order.
+        radius_m: association radius (m).
+
+    Returns:
+        (N,) bool mask, True where the candidate is a new cone.
+    """
+    mapped = np.asarray(cones_xy_map_m, dtype=np.float64).reshape(-1, 2)
+    candidates = np.asarray(candidates_xy_map_m, dtype=np.float64).reshape(-1, 2)
+    is_new = np.zeros(len(candidates), dtype=bool)
+    accepted: list[np.ndarray] = []
+    for i, xy in enumerate(candidates):
+        known = np.vstack([mapped, *accepted]) if accepted else mapped
+        if len(known) == 0 or np.min(np.hypot(*(known - xy).T)) > radius_m:
+            is_new[i] = True
+            accepted.append(xy[None, :])
+    return is_new
+
+
+class ConeMap:
+    """The global cone map: cone positions in ``map`` with when and how far first seen.
+
+    Cones are only ever appended, so a cone's index is stable for the whole run.
+
+    Args:
+        config: map configuration.
+    """
+
+    def __init__(self, config: ConeMapConfig | None = None) -> None:
+        self.config = config if config is not None else ConeMapConfig()
+        self._xy_map_m = np.zeros((0, 2), dtype=np.float64)
+        self._first_seen_t_s = np.zeros(0, dtype=np.float64)
+        self._first_range_m = np.zeros(0, dtype=np.float64)
+
+    def __len__(self) -> int:
+        return len(self._xy_map_m)
+
+    def add(self, pose: Pose2D, detections: Sequence[ConeDetection]) -> np.ndarray:
+        """Adds the new cones among ``detections`` seen from ``pose``.
+
+        Args:
+            pose: pose of ``base`` in ``map`` at detection time.
+            detections: classified cones; ``xy_base_m`` in ``base`` (m).
+
+        Returns:
+            (K,) int64 map indices of the cones added by this call.
+        """
+        if len(detections) == 0:
+            return np.zeros(0, dtype=np.int64)
+        xy_base_m = np.array([np.asarray(d.xy_base_m, dtype=np.float64)[:2] for d in detections])
+        xy_map_m = transform_detections(pose, xy_base_m)
+        is_new = associate_new(self._xy_map_m, xy_map_m, self.config.association_radius_m)
+        first_index = len(self._xy_map_m)
+        new = np.flatnonzero(is_new)
+        self._xy_map_m = np.vstack([self._xy_map_m, xy_map_m[new]])
+        self._first_seen_t_s = np.concatenate(
+            [self._first_seen_t_s, [float(detections[i].t_s) for i in new]]
+        )
+        self._first_range_m = np.concatenate(
+            [self._first_range_m, [float(detections[i].range_m) for i in new]]
+        )
+        return np.arange(first_index, first_index + len(new), dtype=np.int64)
+
+    @property
+    def cones_xy_map_m(self) -> np.ndarray:
+        """(M, 2) copy of the mapped cone positions in ``map`` (m)."""
+        return self._xy_map_m.copy()
+
+    @property
+    def first_seen_t_s(self) -> np.ndarray:
+        """(M,) time stamp (s) of the detection that created each cone."""
+        return self._first_seen_t_s.copy()
+
+    @property
+    def first_range_m(self) -> np.ndarray:
+        """(M,) ``range_m`` of the detection that created each cone (m)."""
+        return self._first_range_m.copy()
+
+    def grid(
+        self, origin_xy_m: np.ndarray | Sequence[float], size_xy_m: np.ndarray | Sequence[float]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Renders the map as a raster occupancy grid.
+
+        Cell ``[row, col]`` covers ``x`` in ``[ox + col * r, ox + (col + 1) * r)`` and
+        ``y`` in ``[oy + row * r, oy + (row + 1) * r)`` of ``map``, with
+        ``r = grid_resolution_m`` and ``(ox, oy) = origin_xy_m``: the row is the y index,
+        the column the x index, row 0 at the smallest y. Cones outside the window are
+        left out.
+
+        Args:
+            origin_xy_m: (2,) corner of cell ``[0, 0]`` (smallest x and y) in ``map`` (m).
+            size_xy_m: (2,) window extent along x and y (m); rounded up to whole cells.
+
+        Returns:
+            ``(raster, origin_xy_m)``: a (rows, cols) uint8 array, 1 in every cell
+            holding a cone and 0 elsewhere, and the (2,) float64 origin used.
+        """
+        origin = np.asarray(origin_xy_m, dtype=np.float64).reshape(2)
+        size = np.asarray(size_xy_m, dtype=np.float64).reshape(2)
+        res_m = self.config.grid_resolution_m
+        n_cols, n_rows = (int(n) for n in np.maximum(np.ceil(size / res_m - 1e-9), 0))
+        raster = np.zeros((n_rows, n_cols), dtype=np.uint8)
+        cells = np.floor((self._xy_map_m - origin) / res_m).astype(np.int64)
+        inside = (
+            (cells[:, 0] >= 0)
+            & (cells[:, 0] < n_cols)
+            & (cells[:, 1] >= 0)
+            & (cells[:, 1] < n_rows)
+        )
+        raster[cells[inside, 1], cells[inside, 0]] = 1
+        return raster, origin
