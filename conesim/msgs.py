@@ -13,6 +13,7 @@ Frames (REP-103, x forward, y left, z up, yaw counter-clockwise):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -171,3 +172,21 @@ class Path2D:
 
     xy_map_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     cone_sides: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+
+
+class ImageSource(Protocol):
+    """The camera as the stack sees it: intrinsics, and images of sub-windows.
+
+    The sim camera implements it either by rendering each window directly (an off-axis
+    frustum) or by cropping a full frame; the stack cannot tell which.
+    """
+
+    K: np.ndarray  # 3x3 intrinsics of the full image (pixels)
+    T_cam_from_lidar: np.ndarray  # 4x4
+    width_px: int
+    height_px: int
+
+    def windows(self, boxes_px: np.ndarray) -> list[CameraFrame]:
+        """Images of the windows ``boxes_px`` (N, 4) int ``u0, v0, u1, v1`` (u1, v1
+        exclusive), clipped to the image, at the current time."""
+        ...
