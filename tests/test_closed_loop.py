@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conesim.loop import ClosedLoop
@@ -72,3 +73,21 @@ def test_different_seed_moves_the_cones() -> None:
     a = ClosedLoop(scenario, path, seed=0).initial_cones_xyz
     b = ClosedLoop(scenario, path, seed=1).initial_cones_xyz
     assert (abs(a - b) > 1e-6).any()
+
+
+def test_driving_into_a_cone_is_a_hit(tmp_path: Path) -> None:
+    from conesim.msgs import VehicleCommand
+
+    f = tmp_path / "one_cone.toml"
+    f.write_text('duration_s = 6.0\n[course]\ntype = "cones"\ncones = [{ x_m = 8.0, y_m = 0.0 }]\n')
+    scenario, path = load_scenario(f)
+    loop = ClosedLoop(scenario, path, seed=0)
+    # Ignore the planner: straight ahead at 4 m/s, through the cone 8 m ahead.
+    while loop.world.data.time < 6.0:
+        loop.control_step(VehicleCommand(steer_rad=0.0, speed_mps=4.0))
+    m = loop.result().metrics
+    assert m["cones_hit"] == 1 and not m["success"], m
+    assert m["min_clearance_m"] < 0.0
+    # the cone was knocked: it moved well over the 5 cm threshold
+    moved = loop.world.cone_positions_xyz()[0, :2] - loop.initial_cones_xyz[0, :2]
+    assert np.hypot(*moved) > 0.5

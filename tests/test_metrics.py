@@ -1,0 +1,64 @@
+"""Ground-truth metrics on hand-built trajectories, numbers derived in comments."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from conesim import metrics
+
+FOOTPRINT = (-0.5, 2.5, -0.8, 0.8)  # x_min, x_max, y_min, y_max in base
+
+
+def test_clearance_beside_and_inside_the_footprint() -> None:
+    traj = np.array([[0.0, 0.0, 0.0]])
+    cones = np.array([[1.0, 2.0], [1.0, 0.0], [4.0, 0.8]])
+    radius = np.array([0.1, 0.1, 0.1])
+    c = metrics.footprint_clearance(traj, cones, radius, FOOTPRINT)
+    # cone 0: 2.0 - 0.8 = 1.2 m from the side, minus its radius 0.1 -> 1.1
+    # cone 1: inside; nearest edge 0.8 m away -> -0.8 - 0.1 = -0.9
+    # cone 2: 4.0 - 2.5 = 1.5 m ahead of the nose (at the corner's y) -> 1.4
+    np.testing.assert_allclose(c, [1.1, -0.9, 1.4])
+
+
+def test_clearance_uses_the_heading() -> None:
+    # Car at (10, 0) facing +y: a cone at (10, 3) is 3 m ahead of the rear axle, which
+    # is 0.5 m beyond the nose at x_max = 2.5 -> 0.5 - 0.1 = 0.4.
+    traj = np.array([[10.0, 0.0, np.pi / 2]])
+    c = metrics.footprint_clearance(traj, np.array([[10.0, 3.0]]), np.array([0.1]), FOOTPRINT)
+    np.testing.assert_allclose(c, [0.4], atol=1e-12)
+
+
+def test_sides_passed() -> None:
+    # Driving along +x at y = 0 past a cone at y = +2 (left) and y = -2 (right); a third
+    # cone beyond the end of the trajectory is never passed.
+    x = np.linspace(0.0, 20.0, 201)
+    traj = np.column_stack((x, np.zeros_like(x), np.zeros_like(x)))
+    cones = np.array([[5.0, 2.0], [10.0, -2.0], [30.0, 0.0]])
+    np.testing.assert_array_equal(metrics.sides_passed(traj, cones), [1, -1, 0])
+
+
+def test_planned_sides_by_association() -> None:
+    map_xy = np.array([[5.1, 0.0], [15.0, 0.3]])
+    sides = np.array([-1, 1])
+    true_xy = np.array([[5.0, 0.0], [15.0, 0.0], [40.0, 0.0]])
+    # the third true cone has no mapped cone within 2 m -> 0 (never mapped)
+    np.testing.assert_array_equal(metrics.planned_sides(map_xy, sides, true_xy, 2.0), [-1, 1, 0])
+
+
+def test_cones_hit_rules() -> None:
+    start = np.zeros((4, 3))
+    final = np.array([[0.06, 0, 0], [0.04, 0, 0], [0, 0, 0], [0, 0, 0]])
+    tilt = np.deg2rad([0.0, 0.0, 25.0, 0.0])
+    touched = np.array([False, False, False, True])
+    # moved 6 cm > 5 cm; moved 4 cm only; tilted 25 deg > 20 deg; touched by the car
+    np.testing.assert_array_equal(
+        metrics.cones_hit(start, final, tilt, touched), [True, False, True, True]
+    )
+
+
+def test_distance_to_polyline_and_length() -> None:
+    path = np.array([[0.0, 0.0], [10.0, 0.0]])
+    pts = np.array([[5.0, 1.0], [12.0, 0.0]])
+    # perpendicular 1 m; beyond the end by 2 m
+    np.testing.assert_allclose(metrics.distance_to_polyline(pts, path), [1.0, 2.0])
+    assert metrics.path_length_m(np.array([[0.0, 0.0, 0], [3.0, 4.0, 0]])) == 5.0
