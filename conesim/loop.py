@@ -76,6 +76,11 @@ class Timing:
         return {k: 1e3 * v / max(self.calls[k], 1) for k, v in sorted(self.total_s.items())}
 
 
+#: what :meth:`ClosedLoop.control_step` accepts: nothing (pure pursuit), a command, or a
+#: function of pure pursuit's command
+Command = VehicleCommand | Callable[[VehicleCommand], VehicleCommand] | None
+
+
 def make_estimator(scenario: Scenario) -> Estimator:
     """The estimator the scenario names."""
     if scenario.estimation == "ground_truth":
@@ -107,8 +112,8 @@ class ClosedLoop:
         self.seed = scenario.seed if seed is None else int(seed)
         layout = build_layout(scenario, scenario_path, component_rng(self.seed, "course"))
         self.world: World = build_world(
-            [Placement(c.kind, c.x_m, c.y_m, c.yaw_rad) for c in layout.cones],
-            [Placement(p.kind, p.x_m, p.y_m, p.yaw_rad) for p in layout.props],
+            layout.cones,
+            layout.props,
             scenario.lighting,
             scenario.physics,
         )
@@ -131,6 +136,8 @@ class ClosedLoop:
         self.last_detections: list[ConeDetection] = []
         self.observers = list(observers)
         self.tick_hooks: list[Callable[[], None]] = []
+        self._sensed_tick = -1
+        self._sensed_pose = Pose2D(0.0, 0.0, 0.0)
 
         self.initial_cones_xyz = self.world.cone_positions_xyz()
         n = len(self.initial_cones_xyz)
@@ -177,24 +184,46 @@ class ClosedLoop:
         self._map_and_plan(pose, self._perceive(pose))
         return pose
 
-    def control_step(self, command: VehicleCommand | None = None) -> VehicleCommand:
+    def sense(self) -> Pose2D:
+        """Runs the sensors, perception, estimator, map and planner due at this tick.
+
+        Runs once per tick (a second call at the same tick returns the same estimate), so
+        a caller may sense before :meth:`control_step` (the env does, for the observation
+        of the next period) without changing what the stack sees.
+
+        Returns:
+            The pose estimate of ``base`` in ``map``.
+        """
+        if self._sensed_tick != self.tick:
+            self._sensed_pose = self._sense_and_plan()
+            self._sensed_tick = self.tick
+        return self._sensed_pose
+
+    def control_step(self, command: Command = None) -> VehicleCommand:
         """Runs one control period: sense, plan, control (or apply ``command``), physics.
 
         Args:
-            command: if given, overrides the pure-pursuit command (used by the env).
+            command: ``None``: pure pursuit drives. A :class:`VehicleCommand`: applied
+                instead, and pure pursuit is not run (the course counts as complete when
+                the car stops near the path end with a command speed below 0.05 m/s).
+                A callable: called with pure pursuit's command, returns the command to
+                apply (residual policies).
 
         Returns:
             The command applied.
         """
         d = self.world.data
-        pose = self._sense_and_plan()
-        t0 = time.perf_counter()
+        pose = self.sense()
         speed = self.world.vehicle_speed_mps()
-        auto = self.controller.step(
-            pose, speed, self.path, self.scenario.vehicle.target_speed_mps, float(d.time)
-        )
-        self.timing.add("control", time.perf_counter() - t0)
-        cmd = auto if command is None else command
+        if isinstance(command, VehicleCommand):
+            auto = cmd = command
+        else:
+            t0 = time.perf_counter()
+            auto = self.controller.step(
+                pose, speed, self.path, self.scenario.vehicle.target_speed_mps, float(d.time)
+            )
+            self.timing.add("control", time.perf_counter() - t0)
+            cmd = auto if command is None else command(auto)
         self.actuation.command(cmd, float(d.time))
         self.last_command = cmd
         self._log(pose, speed, cmd)
@@ -210,14 +239,26 @@ class ClosedLoop:
 
     def _advance_physics(self) -> None:
         """Physics ticks until the next control period; ``tick_hooks`` run after each
-        tick (sensors that must sample every physics step, e.g. the LiDAR's slices)."""
+        tick (sensors that must sample every physics step, e.g. the LiDAR's slices).
+
+        Without hooks the servo and drive are planned for the whole period
+        (:meth:`Actuation.plan`) and each run of equal controls is one
+        ``mj_step(..., nstep=k)`` call: the same numbers as tick by tick, bit for bit.
+        """
         m, d = self.world.model, self.world.data
-        for _ in range(self.control_ticks):
-            self.actuation.step()
-            mujoco.mj_step(m, d)
-            self.tick += 1
-            for hook in self.tick_hooks:
-                hook()
+        if self.tick_hooks:
+            for _ in range(self.control_ticks):
+                self.actuation.step()
+                mujoco.mj_step(m, d)
+                self.tick += 1
+                for hook in self.tick_hooks:
+                    hook()
+            return
+        ids = self.actuation.actuator_ids
+        for ctrl, count in self.actuation.plan(self.control_ticks):
+            d.ctrl[ids] = ctrl
+            mujoco.mj_step(m, d, count)
+        self.tick += self.control_ticks
 
     def _watch_cones(self) -> None:
         d = self.world.data

@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
 from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
-from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, PhysicsConfig
+from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, PhysicsConfig, Placement
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SCENARIO_DIR = REPO_ROOT / "scenarios"
@@ -217,21 +217,11 @@ def read_track_csv(path: Path) -> list[TrackRow]:
 
 
 @dataclass(frozen=True)
-class PlacedObject:
-    """A cone or prop placed in the map frame (= the vehicle's start pose)."""
-
-    kind: str
-    x_m: float
-    y_m: float
-    yaw_rad: float = 0.0
-
-
-@dataclass(frozen=True)
 class Layout:
     """A scenario's world in the map frame: cones, props and the course-frame start pose."""
 
-    cones: list[PlacedObject]
-    props: list[PlacedObject]
+    cones: list[Placement]
+    props: list[Placement]
     start_in_course: tuple[float, float, float]
 
 
@@ -291,9 +281,9 @@ def build_layout(scenario: Scenario, scenario_path: Path, rng: np.random.Generat
     start = (st.x_m, st.y_m, math.radians(st.yaw_deg))
     if track_start is not None and "start" not in scenario.vehicle.model_fields_set:
         start = track_start
-    cones = [PlacedObject(k, *_to_map(start, x, y)) for k, x, y in cones_course]
+    cones = [Placement(k, *_to_map(start, x, y)) for k, x, y in cones_course]
     props = [
-        PlacedObject(p.kind, *_to_map(start, p.x_m, p.y_m), math.radians(p.yaw_deg) - start[2])
+        Placement(p.kind, *_to_map(start, p.x_m, p.y_m), math.radians(p.yaw_deg) - start[2])
         for p in scenario.props
     ]
     return Layout(cones=cones, props=props, start_in_course=start)
