@@ -71,10 +71,15 @@ def test_model_conventions(path: Path) -> None:
     for i in range(model.ngeom):
         geom = model.geom(i)
         assert geom.name, f"unnamed geom {i}"
-        assert geom.type != mujoco.mjtGeom.mjGEOM_PLANE, "floors belong in scene.xml"
+        if geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
+            assert geom.group == 1, f"{geom.name}: floors belong in scene.xml"
         if geom.group == 0:
             assert 0 <= geom.user[0] <= 255, geom.name
             assert geom.contype == 1 and geom.conaffinity == 1, geom.name
+        elif geom.group == 1:
+            # decoration: seen by the camera, never cast by the LiDAR, no contact
+            assert path.parent.name == "props", geom.name
+            assert geom.contype == 0 and geom.conaffinity == 0, geom.name
         else:
             assert path.parent.name == "erod", f"{geom.name}: world things are group 0"
             assert geom.group in (2, 3), geom.name
