@@ -23,24 +23,42 @@ import mujoco
 import numpy as np
 
 from conesim import metrics
-from conesim.msgs import ConeDetection, Path2D, Pose2D, VehicleCommand
+from conesim.msgs import (
+    ConeDetection,
+    Path2D,
+    PointCloud,
+    Pose2D,
+    PoseMeasurement,
+    VehicleCommand,
+    WheelOdometry,
+)
 from conesim.scenario import Scenario, build_layout
 from conesim.stack.control.pure_pursuit import PurePursuitController
 from conesim.stack.estimation.base import Estimator
+from conesim.stack.estimation.bicycle import BicycleEstimator
+from conesim.stack.estimation.cone_slam import ConeSlamEstimator
+from conesim.stack.estimation.gnss import GnssEstimator
 from conesim.stack.estimation.ground_truth import GroundTruthEstimator
+from conesim.stack.estimation.vio import VioEstimator
 from conesim.stack.mapping.cone_map import ConeMap
+from conesim.stack.perception.pipeline import PerceptionPipeline, lidar_to_now
 from conesim.stack.planning.cosine_slalom import CosineSlalomPlanner
+from sim.sensors.camera import Camera
+from sim.sensors.drift import GnssReceiver, VioDrift
+from sim.sensors.encoders import WheelEncoders
 from sim.sensors.ground_truth import (
     GroundTruthDetector,
     GroundTruthDetectorConfig,
     GroundTruthPoseSensor,
 )
+from sim.sensors.lidar import PointLabels, Vlp16
 from sim.vehicle import Actuation
 from sim.world import Placement, World, build_world
 
 CONTROL_RATE_HZ = 50.0
 LOG_EVERY_CONTROL_STEPS = 1
 MAP_TO_TRUTH_RADIUS_M = 2.0
+PERCEPTION_POSE_HISTORY = 50  # control periods of estimates kept (1 s at 50 Hz)
 
 
 def component_rng(seed: int, name: str) -> np.random.Generator:
@@ -82,10 +100,44 @@ Command = VehicleCommand | Callable[[VehicleCommand], VehicleCommand] | None
 
 
 def make_estimator(scenario: Scenario) -> Estimator:
-    """The estimator the scenario names."""
-    if scenario.estimation == "ground_truth":
+    """The estimator the scenario names (``estimation``), configured from its tables."""
+    kind = scenario.estimation
+    if kind == "ground_truth":
         return GroundTruthEstimator()
-    raise ValueError(f"unknown estimation {scenario.estimation!r}")
+    if kind == "bicycle":
+        return BicycleEstimator(scenario.bicycle)
+    if kind == "vio_drift":
+        return VioEstimator()
+    if kind == "gnss":
+        return GnssEstimator(scenario.gnss_estimator, scenario.bicycle)
+    if kind == "cone_slam":
+        return ConeSlamEstimator(scenario.cone_slam, scenario.bicycle)
+    raise ValueError(f"unknown estimation {kind!r}")
+
+
+EstimationSensor = WheelEncoders | VioDrift | GnssReceiver
+
+
+def make_estimation_sensors(scenario: Scenario, world: World, seed: int) -> list[EstimationSensor]:
+    """The truth-derived sensors the scenario's estimator consumes, each with its own
+    random stream (``encoders``, ``vio``, ``gnss``); none for ground truth."""
+    kind = scenario.estimation
+    use_encoders = (
+        kind == "bicycle"
+        or (kind == "gnss" and scenario.gnss_estimator.mode == "fused")
+        or (kind == "cone_slam" and scenario.cone_slam.odometry == "bicycle")
+    )
+    use_vio = kind == "vio_drift" or (
+        kind == "cone_slam" and scenario.cone_slam.odometry == "vio_drift"
+    )
+    out: list[EstimationSensor] = []
+    if use_encoders:
+        out.append(WheelEncoders(world, scenario.encoders, component_rng(seed, "encoders")))
+    if use_vio:
+        out.append(VioDrift(world, scenario.vio, component_rng(seed, "vio")))
+    if kind == "gnss":
+        out.append(GnssReceiver(world, scenario.gnss, component_rng(seed, "gnss")))
+    return out
 
 
 class ClosedLoop:
@@ -98,6 +150,8 @@ class ClosedLoop:
         control_rate_hz: rate of the planner / controller step.
         observers: callables run after every control period with the loop (viewers,
             recorders); they must not change the simulation.
+        sensors: build the VLP-16 and the camera (``loop.lidar``, ``loop.camera``);
+            ``None``: on iff the scenario's perception is ``"full"``.
     """
 
     def __init__(
@@ -107,6 +161,7 @@ class ClosedLoop:
         seed: int | None = None,
         control_rate_hz: float = CONTROL_RATE_HZ,
         observers: Sequence[Callable[[ClosedLoop], None]] = (),
+        sensors: bool | None = None,
     ) -> None:
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else int(seed)
@@ -125,6 +180,12 @@ class ClosedLoop:
         self.detector_ticks = ticks_for(self.detector.config.rate_hz, dt, "detector")
         self.pose_sensor = GroundTruthPoseSensor(self.world)
         self.estimator = make_estimator(scenario)
+        self.estimation_sensors = make_estimation_sensors(scenario, self.world, self.seed)
+        # Sensors whose period is a whole number of control periods sample at the
+        # control step (keeps the batched physics path); others need a tick hook.
+        self._estimation_sensors_on_ticks = any(
+            s.period_ticks % self.control_ticks for s in self.estimation_sensors
+        )
         self.cone_map = ConeMap(scenario.mapping)
         self.planner = CosineSlalomPlanner(scenario.planner)
         self.controller = PurePursuitController(scenario.controller)
@@ -136,6 +197,17 @@ class ClosedLoop:
         self.last_detections: list[ConeDetection] = []
         self.observers = list(observers)
         self.tick_hooks: list[Callable[[], None]] = []
+        self._init_sensors(scenario, sensors)
+        self.perception: PerceptionPipeline | None = None
+        if scenario.perception == "full":
+            self.perception = PerceptionPipeline(scenario.detector)
+        #: the last processed scan (issue 4): candidates_xyz_lidar_m, boxes_px, scores,
+        #: accepted, t_s
+        self.perception_debug: dict[str, Any] = {}
+        self._pose_times: list[float] = []
+        self._pose_hist: list[np.ndarray] = []
+        if self._estimation_sensors_on_ticks:
+            self.tick_hooks.extend(s.on_tick for s in self.estimation_sensors)
         self._sensed_tick = -1
         self._sensed_pose = Pose2D(0.0, 0.0, 0.0)
 
@@ -147,19 +219,75 @@ class ClosedLoop:
         self.log: dict[str, list[Any]] = defaultdict(list)
         self._wall_start = time.perf_counter()
 
+    def _init_sensors(self, scenario: Scenario, sensors: bool | None) -> None:
+        """The VLP-16 (a tick hook casts its slices) and the camera, when on."""
+        on = scenario.perception == "full" if sensors is None else bool(sensors)
+        self.lidar: Vlp16 | None = None
+        self.camera: Camera | None = None
+        self.latest_cloud: PointCloud | None = None
+        self.latest_cloud_labels: PointLabels | None = None
+        self.new_cloud = False
+        if not on:
+            return
+        cfg = scenario.sensors
+        self.lidar = Vlp16(self.world, cfg.lidar, component_rng(self.seed, "lidar"))
+        self.camera = Camera(self.world, cfg.camera, component_rng(self.seed, "camera"))
+        self.tick_hooks.append(self._lidar_tick)
+
+    def _lidar_tick(self) -> None:
+        """After each physics tick: cast the LiDAR's slice; keep a finished scan.
+        ``new_cloud`` is True during the control period after the one a scan finished in."""
+        if (self.tick - 1) % self.control_ticks == 0:
+            self.new_cloud = False
+        assert self.lidar is not None
+        t0 = time.perf_counter()
+        cloud = self.lidar.on_tick()
+        if cloud is not None:
+            self.latest_cloud = cloud
+            self.latest_cloud_labels = self.lidar.last_labels
+            self.new_cloud = True
+        self.timing.total_s["lidar"] += time.perf_counter() - t0
+        if cloud is not None:
+            self.timing.calls["lidar"] += 1
+
+    def close(self) -> None:
+        """Frees the camera's renderers (the loop can still step, without images)."""
+        if self.camera is not None:
+            self.camera.close()
+
     # -- one control period ------------------------------------------------------------
     # Each stage is its own method so that sensors, perception and estimation sources
     # plug in at one place each.
     def _update_estimate(self) -> Pose2D:
         """Feeds the estimator the pose/odometry messages due now; returns its estimate."""
         t0 = time.perf_counter()
-        self.estimator.on_pose(self.pose_sensor.measure())
+        if not self.estimation_sensors:
+            self.estimator.on_pose(self.pose_sensor.measure())
+        elif self.tick > 0 and not self._estimation_sensors_on_ticks:
+            for sensor in self.estimation_sensors:
+                sensor.on_tick()
+        now = float(self.world.data.time)
+        due = [m for s in self.estimation_sensors for m in s.due(now)]
+        for msg in sorted(due, key=lambda m: m.t_s):  # stable: sensor order breaks ties
+            if isinstance(msg, WheelOdometry):
+                self.estimator.on_odometry(msg)
+            elif isinstance(msg, PoseMeasurement):
+                self.estimator.on_pose(msg)
+            else:
+                self.estimator.on_fix(msg)
         pose = self.estimator.pose()
         self.timing.add("estimation", time.perf_counter() - t0)
         return pose
 
     def _perceive(self, pose: Pose2D) -> list[ConeDetection] | None:
-        """Cone detections in ``base`` if the perception front end produced any now."""
+        """Cone detections in ``base`` if the perception front end produced any now.
+
+        ``perception = "full"``: on a new scan, LiDAR candidates -> camera crops ->
+        classifier (issue 4); the detections, made in ``base`` at their points' fire
+        times, are moved to ``base`` now through the estimator's recent poses.
+        """
+        if self.perception is not None:
+            return self._perceive_full(pose)
         if self.tick % self.detector_ticks != 0:
             return None
         t0 = time.perf_counter()
@@ -167,10 +295,42 @@ class ClosedLoop:
         self.timing.add("perception", time.perf_counter() - t0)
         return detections
 
+    def _perceive_full(self, pose: Pose2D) -> list[ConeDetection] | None:
+        t_now = float(self.world.data.time)
+        self._pose_times.append(t_now)
+        self._pose_hist.append(pose.as_array())
+        if len(self._pose_times) > PERCEPTION_POSE_HISTORY:
+            del self._pose_times[0], self._pose_hist[0]
+        if not self.new_cloud or self.latest_cloud is None or self.camera is None:
+            # At the start nothing has been seen yet: an empty batch lets the planner lay
+            # its initial straight path (the first scan ends 1 / rate_hz later).
+            return [] if self.tick == 0 else None
+        assert self.perception is not None
+        t0 = time.perf_counter()
+        now = Pose2D(pose.x_m, pose.y_m, pose.yaw_rad, t_now)
+        times, hist = np.array(self._pose_times), np.array(self._pose_hist)
+        T = np.asarray(self.latest_cloud.T_base_from_lidar)
+
+        def to_now(xyz: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+            return lidar_to_now(xyz, t_s, times, hist, now, T)
+
+        detections = self.perception.process(self.latest_cloud, self.camera, to_now, t_now)
+        dbg = self.perception.last_debug
+        self.perception_debug = dbg.as_dict()
+        self.timing.add("perception", time.perf_counter() - t0)
+        for stage, seconds in dbg.stage_s.items():
+            self.timing.add(f"perception.{stage}", seconds)
+        return detections
+
     def _map_and_plan(self, pose: Pose2D, detections: list[ConeDetection] | None) -> None:
         if detections is None:
             return
         self.last_detections = detections
+        t0 = time.perf_counter()
+        # Cone localisation sees the batch before the map adds it (issue 5).
+        self.estimator.on_detections(detections, self.cone_map.cones_xy_map_m)
+        pose = self.estimator.pose()
+        self.timing.add("estimation", time.perf_counter() - t0)
         t0 = time.perf_counter()
         new = self.cone_map.add(pose, detections)
         t1 = time.perf_counter()
@@ -182,7 +342,7 @@ class ClosedLoop:
     def _sense_and_plan(self) -> Pose2D:
         pose = self._update_estimate()
         self._map_and_plan(pose, self._perceive(pose))
-        return pose
+        return self.estimator.pose()  # cone localisation may have corrected it
 
     def sense(self) -> Pose2D:
         """Runs the sensors, perception, estimator, map and planner due at this tick.
@@ -305,6 +465,7 @@ class ClosedLoop:
             self.control_step()
             if progress is not None:
                 progress(float(d.time), duration)
+        self.close()
         return self.result()
 
     def result(self) -> RunResult:

@@ -21,8 +21,15 @@ import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
+from conesim.stack.estimation.bicycle import BicycleConfig
+from conesim.stack.estimation.cone_slam import ConeSlamConfig
+from conesim.stack.estimation.gnss import GnssEstimatorConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
+from conesim.stack.perception.config import PerceptionConfig
 from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
+from sim.sensors import SensorsConfig
+from sim.sensors.drift import GnssConfig, VioDriftConfig
+from sim.sensors.encoders import EncoderConfig
 from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, PhysicsConfig, Placement
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -109,8 +116,10 @@ class Scenario(_Strict):
     description: str = ""
     seed: int = Field(0, ge=0, le=2**32 - 1)
     duration_s: float = Field(30.0, gt=0.0, le=3600.0)
-    estimation: Literal["ground_truth"] = "ground_truth"
-    perception: Literal["ground_truth"] = "ground_truth"
+    estimation: Literal["ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam"] = (
+        "ground_truth"
+    )
+    perception: Literal["full", "ground_truth"] = "ground_truth"
     vehicle: VehicleConfig = VehicleConfig()
     course: Course
     props: list[PropEntry] = []
@@ -119,6 +128,17 @@ class Scenario(_Strict):
     mapping: ConeMapConfig = ConeMapConfig()
     planner: CosineSlalomConfig = CosineSlalomConfig()
     controller: PurePursuitConfig = PurePursuitConfig()
+    # Perception (issue 4): candidates, crops and the classifier when perception = "full".
+    detector: PerceptionConfig = PerceptionConfig()
+    # Sensors (issue 3): [sensors.lidar], [sensors.camera].
+    sensors: SensorsConfig = SensorsConfig()
+    # State estimation (issue 5): sensors in sim, estimators in conesim.stack.estimation.
+    encoders: EncoderConfig = EncoderConfig()
+    vio: VioDriftConfig = VioDriftConfig()
+    gnss: GnssConfig = GnssConfig()
+    bicycle: BicycleConfig = BicycleConfig()
+    gnss_estimator: GnssEstimatorConfig = GnssEstimatorConfig()
+    cone_slam: ConeSlamConfig = ConeSlamConfig()
 
 
 def _format_error(path: Path, err: ValidationError) -> str:

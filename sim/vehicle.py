@@ -40,6 +40,13 @@ def ackermann_angles(steer_rad: float, wheelbase_m: float, track_m: float) -> tu
 class Actuation:
     """Steering servo and drive for one vehicle in one world.
 
+    The servo and drive are plain-float state machines advanced once per physics tick.
+    :meth:`plan` advances them over a whole control period at once and returns the
+    controls of each tick, so the caller can hand runs of equal controls to
+    ``mujoco.mj_step(m, d, nstep=...)``; :meth:`step` is one tick of the same
+    arithmetic written straight into ``data.ctrl``. Both give the same numbers, bit for
+    bit (the tick times are accumulated by the same ``t += dt`` MuJoCo does).
+
     Args:
         world: the compiled world (ids resolved once here).
     """
@@ -51,6 +58,8 @@ class Actuation:
         self._dt_s = float(m.opt.timestep)
         self._act_steer = (m.actuator("steer_fl").id, m.actuator("steer_fr").id)
         self._act_drive = (m.actuator("drive_rl").id, m.actuator("drive_rr").id)
+        #: actuator ids in the order of :meth:`plan`'s columns
+        self.actuator_ids = np.array(self._act_steer + self._act_drive, dtype=np.intp)
         self._pending: deque[tuple[float, float]] = deque()
         self._steer_target_rad = 0.0
         self._speed_target_mps = 0.0
@@ -60,29 +69,69 @@ class Actuation:
     def command(self, cmd: VehicleCommand, now_s: float) -> None:
         """Queues a command; its steering takes effect after the servo delay."""
         self._pending.append((now_s + self.params.steer_delay_s, float(cmd.steer_rad)))
-        self._speed_target_mps = float(np.clip(cmd.speed_mps, 0.0, self.params.max_speed_mps))
+        self._speed_target_mps = min(max(float(cmd.speed_mps), 0.0), self.params.max_speed_mps)
 
-    def step(self) -> None:
-        """Advances the servo and drive by one physics step and writes ``data.ctrl``."""
-        p, d, dt = self.params, self._data, self._dt_s
-        now = float(d.time)
-        while self._pending and self._pending[0][0] <= now + 1e-12:
-            self._steer_target_rad = self._pending.popleft()[1]
-        target = float(np.clip(self._steer_target_rad, -p.steer_lock_rad, p.steer_lock_rad))
+    def _tick(self, now_s: float) -> tuple[float, float, float, float]:
+        """Advances servo and drive by one tick at time ``now_s``; returns the controls
+        (left, right steer angle in rad; left, right rear wheel speed in rad/s)."""
+        p, dt = self.params, self._dt_s
+        pending = self._pending
+        while pending and pending[0][0] <= now_s + 1e-12:
+            self._steer_target_rad = pending.popleft()[1]
+        lock = p.steer_lock_rad
+        target = min(max(self._steer_target_rad, -lock), lock)
         max_step = p.steer_rate_radps * dt
-        self.steer_rad += float(np.clip(target - self.steer_rad, -max_step, max_step))
+        self.steer_rad += min(max(target - self.steer_rad, -max_step), max_step)
         left, right = ackermann_angles(self.steer_rad, p.wheelbase_m, p.track_m)
-        d.ctrl[self._act_steer[0]] = left
-        d.ctrl[self._act_steer[1]] = right
-
         dv = self._speed_target_mps - self.speed_ref_mps
-        self.speed_ref_mps += float(np.clip(dv, -p.max_decel_mps2 * dt, p.max_accel_mps2 * dt))
+        self.speed_ref_mps += min(max(dv, -p.max_decel_mps2 * dt), p.max_accel_mps2 * dt)
         # Electronic differential: each rear wheel at the speed of its own turn radius,
         # v * (1 -/+ (t / 2) * tan(d) / L) for the left / right wheel.
         yaw_per_m = math.tan(self.steer_rad) / p.wheelbase_m
         omega = self.speed_ref_mps / p.wheel_radius_m
-        d.ctrl[self._act_drive[0]] = omega * (1.0 - 0.5 * p.track_m * yaw_per_m)
-        d.ctrl[self._act_drive[1]] = omega * (1.0 + 0.5 * p.track_m * yaw_per_m)
+        half_track = 0.5 * p.track_m
+        return (
+            left,
+            right,
+            omega * (1.0 - half_track * yaw_per_m),
+            omega * (1.0 + half_track * yaw_per_m),
+        )
+
+    def step(self) -> None:
+        """Advances the servo and drive by one physics step and writes ``data.ctrl``."""
+        ctrl = self._tick(float(self._data.time))
+        self._data.ctrl[self.actuator_ids] = ctrl
+
+    def plan(self, n_ticks: int) -> list[tuple[tuple[float, float, float, float], int]]:
+        """Advances servo and drive over the next ``n_ticks`` physics ticks.
+
+        The tick times are ``data.time``, ``+ dt``, ... as MuJoCo will reach them, so the
+        result is what ``n_ticks`` calls of :meth:`step` would have written.
+
+        Returns:
+            Runs ``(controls, count)``: write ``controls`` to ``data.ctrl[actuator_ids]``
+            and step ``count`` ticks; the counts add up to ``n_ticks``.
+        """
+        runs: list[tuple[tuple[float, float, float, float], int]] = []
+        t = float(self._data.time)
+        dt = self._dt_s
+        lock = self.params.steer_lock_rad
+        for k in range(n_ticks):
+            ctrl = self._tick(t)
+            if runs and runs[-1][0] == ctrl:
+                runs[-1] = (ctrl, runs[-1][1] + 1)
+            else:
+                runs.append((ctrl, 1))
+            t += dt
+            settled = (
+                self.steer_rad == min(max(self._steer_target_rad, -lock), lock)
+                and self.speed_ref_mps == self._speed_target_mps
+                and not self._pending
+            )
+            if settled:  # every further tick adds exactly 0: the same controls
+                runs[-1] = (ctrl, runs[-1][1] + n_ticks - 1 - k)
+                break
+        return runs
 
 
 def step_physics(world: World, actuation: Actuation) -> None:

@@ -1,0 +1,580 @@
+"""``conesim/Slalom-v0``: the closed-loop slalom as a Gymnasium environment.
+
+## Description
+
+The Kyburz eRod drives a cone slalom in MuJoCo (:class:`conesim.loop.ClosedLoop`): the
+perception front end maps cones, the cosine slalom planner lays a path through them,
+and the agent drives: it replaces pure pursuit (``residual=False``) or corrects it
+(``residual=True``). The agent acts at 20 Hz; each step runs 25 physics ticks of 2 ms.
+Everything the agent observes is what the stack knows (the pose *estimate*, the cone
+*map*, the planned path); the penalties for cones come from the truth.
+
+## Action Space
+
+``Box(-1, 1, (2,), float32)``
+
+| index | action | direct (``residual=False``) | residual: pure pursuit's + | unit |
+|---|---|---|---|---|
+| 0 | steering | ``a0 * steer_lock`` (0.50 rad) | ``a0 * residual_steer_rad`` | rad |
+| 1 | target speed | ``(a1 + 1) / 2 * max_speed_mps`` | ``a1 * residual_speed_mps`` | m/s |
+
+The result is clipped to ``[-steer_lock, steer_lock]`` and ``[0, max_speed_mps]``; the
+eRod's servo delay (0.05 s), steering rate limit (0.8 rad/s) and acceleration / braking
+ramps then apply, as in every closed-loop run.
+
+## Observation Space
+
+``Box(low, high, (4 + 2 K + 4 M,), float32)``, K = ``n_path_points`` (default 10),
+M = ``n_cones`` (default 4); positions in the vehicle frame ``base`` (REP-103: x
+forward, y left, origin at the rear-axle centre), values clipped to the bounds.
+
+| index | observation | min | max | unit |
+|---|---|---|---|---|
+| 0 | forward speed (wheel encoders) | -5 | 40 | m/s |
+| 1 | steering angle (servo, bicycle-equivalent) | -1 | 1 | rad |
+| 2 | cross-track error, + = path left of the car | -50 | 50 | m |
+| 3 | heading error, path tangent yaw - car yaw | -pi | pi | rad |
+| 4 + 2k, 5 + 2k | path point k = 0..K-1: x, y | -100 | 100 | m |
+| 4 + 2K + 4j + 0, 1 | mapped cone j = 0..M-1: x, y | -100 | 100 | m |
+| 4 + 2K + 4j + 2 | its planned side | -1 | 1 | - |
+| 4 + 2K + 4j + 3 | its valid flag | 0 | 1 | - |
+
+Path point k lies at arc length ``(k + 1) * path_spacing_m`` along the planned path
+ahead of the car's projection on it. Cones are the mapped cones nearest the car, nearest
+first; the planned side is +1 when the car keeps the cone on its left, -1 on its right,
+0 when unassigned; the flag is 1 for a real cone, 0 for padding. Path points past the
+path end repeat the end; with no path they are 0. Missing cones are all-zero rows.
+
+## Rewards
+
+Per step, each term is in ``info["reward_terms"]`` and the reward is their sum:
+
+| term | value | weight unit |
+|---|---|---|
+| ``progress`` | ``+ progress_per_m * ds``, ds the arc length gained on the path | 1 / m |
+| ``cone_hit`` | ``- cone_hit * n``, n cones newly hit (truth) | 1 / cone |
+| ``wrong_side`` | ``- wrong_side * n``, n cones newly passed on the unplanned side | 1 / cone |
+| ``lateral_error`` | ``- lateral_per_m * abs(cross-track error)`` | 1 / m |
+| ``steer_rate`` | ``- steer_rate * (change of steering command / steer_lock) ** 2`` | 1 |
+
+Progress and cross-track error are measured on the planned path from the pose estimate
+(the frame the path lives in); a cone is hit when the car touched it, or it moved > 5 cm
+or tilted > 20 deg (truth, as ``conesim.metrics.cones_hit``); a cone is passed when it
+goes behind the middle of the car within 6 m sideways (as ``metrics.sides_passed``).
+
+## Starting State
+
+At rest at the origin of ``map``, facing +x; the course is laid out from the scenario with
+its random ranges (slalom jitter) drawn anew from a scenario seed taken from
+``np_random`` at every reset (``options={"loop_seed": n}`` picks it instead, the same
+number as ``conesim run --seed n``).
+
+## Episode End
+
+``terminated`` when the course is complete (pure pursuit stopped the car at the path
+end, or every cone is passed and the car is within ``finish_distance_m`` of the path
+end), when a cone is hit and ``terminate_on_hit`` (default ``True``), or when the
+cross-track error exceeds ``max_cross_track_m``; ``info["end_reason"]`` says which and
+``info["metrics"]`` then carries the run's metrics (as ``results.json`` of ``conesim
+run``). The env never truncates: the registered ``TimeLimit`` does (800 steps = 40 s).
+
+## Arguments
+
+| argument | default | meaning |
+|---|---|---|
+| ``scenario`` | ``"slalom_10"`` | scenario name or TOML path, or a :class:`Scenario` |
+| ``scenario_path`` | ``None`` | the file of a :class:`Scenario` (track CSVs are relative) |
+| ``perception``, ``estimation`` | ``None`` | override the scenario's |
+| ``residual`` | ``False`` | actions correct pure pursuit's command |
+| ``residual_steer_rad``, ``residual_speed_mps`` | 0.1, 1.0 | residual scales |
+| ``max_speed_mps`` | 1.5 x scenario target speed | the speed action's top |
+| ``n_path_points``, ``path_spacing_m``, ``n_cones`` | 10, 2.0, 4 | observation sizes |
+| ``reward_weights`` | :class:`RewardWeights` () | reward weights |
+| ``terminate_on_hit`` | ``True`` | end the episode at the first hit cone |
+| ``max_cross_track_m`` | 10.0 | end the episode this far off the path |
+| ``finish_distance_m`` | 3.0 | the course is complete this close to the path end |
+| ``render_mode`` | ``None`` | ``"rgb_array"``: the ``chase`` camera |
+| ``render_height_px``, ``render_width_px`` | 480, 640 | image size |
+
+Pickling keeps the arguments, the ``np_random`` state and the current episode (its
+scenario seed and the actions so far, replayed on unpickling: the unpickled env is in the
+same state, bit for bit, and continues identically).
+
+## Version History
+
+- v0: initial version.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from pydantic import TypeAdapter, ValidationError
+
+from conesim import metrics
+from conesim.loop import MAP_TO_TRUTH_RADIUS_M, ClosedLoop
+from conesim.msgs import Path2D, VehicleCommand, wrap_angle
+from conesim.scenario import SCENARIO_DIR, Scenario, load_scenario
+
+CONTROL_RATE_HZ = 20.0
+MAX_EPISODE_STEPS = 800  # 40 s at 20 Hz, slalom_10's duration
+_PATH_WINDOW_M = 12.0  # forward search window for the car's projection on the path
+_OBS_SPEED_MPS = (-5.0, 40.0)
+_OBS_STEER_RAD = 1.0
+_OBS_CTE_M = 50.0
+_OBS_XY_M = 100.0
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward terms (see the module docstring for each unit)."""
+
+    progress_per_m: float = 1.0
+    cone_hit: float = 10.0
+    wrong_side: float = 10.0
+    lateral_per_m: float = 0.05
+    steer_rate: float = 0.5
+
+
+@dataclass
+class _PathCursor:
+    """The car's projection on one planned path: arc lengths and a forward index."""
+
+    path: Path2D
+    s_m: np.ndarray
+    index: int = 0
+
+    @classmethod
+    def of(cls, path: Path2D) -> _PathCursor:
+        xy = path.xy_map_m
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        return cls(path=path, s_m=s)
+
+
+def project_on_path(
+    xy_map_m: np.ndarray, s_m: np.ndarray, point_m: np.ndarray, lo: int, hi: int
+) -> tuple[int, float, float]:
+    """Nearest point of the polyline segments ``lo..hi-1`` to ``point_m``.
+
+    Args:
+        xy_map_m: (N, 2) path points (m), N >= 2.
+        s_m: (N,) their arc lengths (m).
+        point_m: (2,) the point (m).
+        lo, hi: segment range searched (0 <= lo < hi <= N - 1).
+
+    Returns:
+        ``(j, s, offset)``: the segment index, the arc length (m) of the foot point, and
+        the distance (m) from the foot to the point, + when the point is left of the
+        path (the sign of ``segment x (point - foot)``), - right.
+    """
+    p0 = xy_map_m[lo:hi]
+    d = xy_map_m[lo + 1 : hi + 1] - p0
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    rel = point_m - p0
+    t = np.clip(np.einsum("ij,ij->i", rel, d) / length2, 0.0, 1.0)
+    off = rel - t[:, None] * d
+    k = int(np.argmin(np.einsum("ij,ij->i", off, off)))
+    j = lo + k
+    s = float(s_m[j] + t[k] * (s_m[j + 1] - s_m[j]))
+    cross = d[k, 0] * off[k, 1] - d[k, 1] * off[k, 0]
+    return j, s, float(math.copysign(math.hypot(off[k, 0], off[k, 1]), cross))
+
+
+def _validated(scenario: Scenario, key: str, value: str) -> Scenario:
+    """``scenario`` with ``key`` replaced by ``value``, checked against the schema."""
+    try:
+        TypeAdapter(Scenario.model_fields[key].annotation).validate_python(value)
+    except ValidationError:
+        allowed = Scenario.model_fields[key].annotation
+        raise ValueError(f"{key}={value!r} is not one of {allowed}") from None
+    return scenario.model_copy(update={key: value})
+
+
+@dataclass
+class _Episode:
+    """What one episode accumulates besides the loop."""
+
+    loop: ClosedLoop
+    loop_seed: int
+    steer_lock_rad: float
+    x_ref_m: float
+    actions: list[np.ndarray] = field(default_factory=list)
+    cursor: _PathCursor | None = None
+    prev_xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    prev_steer_cmd_rad: float = 0.0
+    hit: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    passed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    cone_x_prev_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    wrong_side: int = 0
+    progress_m: float = 0.0
+    s_prev_m: float = 0.0
+
+
+@dataclass
+class _Geometry:
+    """The car (estimate) relative to the path at one observation."""
+
+    xy_m: np.ndarray
+    s_m: float = 0.0
+    cte_m: float = 0.0
+    remaining_m: float = math.inf
+
+
+class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
+    """The cone slalom as a Gymnasium env; see the module docstring for the spaces,
+    rewards and arguments."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(CONTROL_RATE_HZ)}
+
+    def __init__(
+        self,
+        scenario: str | Path | Scenario = "slalom_10",
+        scenario_path: str | Path | None = None,
+        perception: str | None = None,
+        estimation: str | None = None,
+        residual: bool = False,
+        residual_steer_rad: float = 0.1,
+        residual_speed_mps: float = 1.0,
+        max_speed_mps: float | None = None,
+        n_path_points: int = 10,
+        path_spacing_m: float = 2.0,
+        n_cones: int = 4,
+        reward_weights: RewardWeights | None = None,
+        terminate_on_hit: bool = True,
+        max_cross_track_m: float = 10.0,
+        finish_distance_m: float = 3.0,
+        render_mode: str | None = None,
+        render_height_px: int = 480,
+        render_width_px: int = 640,
+    ) -> None:
+        self._kwargs = {k: v for k, v in locals().items() if k not in ("self", "__class__")}
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}; allowed: None, 'rgb_array'")
+        if isinstance(scenario, Scenario):
+            sc = scenario
+            path = Path(scenario_path) if scenario_path else SCENARIO_DIR / f"{sc.name}.toml"
+        else:
+            sc, path = load_scenario(scenario)
+        if perception is not None:
+            sc = _validated(sc, "perception", perception)
+        if estimation is not None:
+            sc = _validated(sc, "estimation", estimation)
+        self.scenario, self.scenario_path = sc, path
+        self.residual = bool(residual)
+        self.residual_steer_rad = float(residual_steer_rad)
+        self.residual_speed_mps = float(residual_speed_mps)
+        self.max_speed_mps = float(
+            max_speed_mps if max_speed_mps is not None else 1.5 * sc.vehicle.target_speed_mps
+        )
+        self.n_path_points, self.n_cones = int(n_path_points), int(n_cones)
+        self.path_spacing_m = float(path_spacing_m)
+        self.weights = reward_weights if reward_weights is not None else RewardWeights()
+        self.terminate_on_hit = bool(terminate_on_hit)
+        self.max_cross_track_m = float(max_cross_track_m)
+        self.finish_distance_m = float(finish_distance_m)
+        self.render_mode = render_mode
+        self._render_hw = (int(render_height_px), int(render_width_px))
+        self._renderer: Any = None
+        self._renderer_model: Any = None
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        low, high = self._obs_bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._ep: _Episode | None = None
+        self._steps_k = np.arange(1, self.n_path_points + 1, dtype=np.float64)
+
+    # -- spaces ------------------------------------------------------------------------
+    def _obs_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        head_lo = [_OBS_SPEED_MPS[0], -_OBS_STEER_RAD, -_OBS_CTE_M, -math.pi]
+        head_hi = [_OBS_SPEED_MPS[1], _OBS_STEER_RAD, _OBS_CTE_M, math.pi]
+        path = [_OBS_XY_M] * (2 * self.n_path_points)
+        cone_lo = [-_OBS_XY_M, -_OBS_XY_M, -1.0, 0.0] * self.n_cones
+        cone_hi = [_OBS_XY_M, _OBS_XY_M, 1.0, 1.0] * self.n_cones
+        low = np.array(head_lo + [-v for v in path] + cone_lo, dtype=np.float32)
+        high = np.array(head_hi + path + cone_hi, dtype=np.float32)
+        return low, high
+
+    # -- episode -----------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if options and "loop_seed" in options:
+            loop_seed = int(options["loop_seed"])
+        else:
+            loop_seed = int(self.np_random.integers(0, 2**32 - 1))
+        self._start(loop_seed)
+        obs, geo = self._observe()
+        self._ep.s_prev_m = geo.s_m
+        return obs, self._info({}, geo.cte_m, "")
+
+    def _start(self, loop_seed: int) -> None:
+        loop = ClosedLoop(
+            self.scenario, self.scenario_path, seed=loop_seed, control_rate_hz=CONTROL_RATE_HZ
+        )
+        fp = loop.world.vehicle.footprint_m
+        n = len(loop.initial_cones_xyz)
+        ep = _Episode(
+            loop=loop,
+            loop_seed=loop_seed,
+            steer_lock_rad=loop.world.vehicle.steer_lock_rad,
+            x_ref_m=0.5 * (fp[0] + fp[1]),
+            hit=np.zeros(n, dtype=bool),
+            passed=np.zeros(n, dtype=bool),
+        )
+        ep.cone_x_prev_m = self._cones_in_base(ep)[:, 0] - ep.x_ref_m
+        pose = loop.sense()
+        ep.prev_xy_m = np.array([pose.x_m, pose.y_m])
+        self._ep = ep
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._ep is None:
+            raise RuntimeError("call reset() before step()")
+        ep = self._ep
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+        ep.actions.append(a.copy())
+        loop = ep.loop
+        cmd = loop.control_step(self._residual(a) if self.residual else self._direct(a))
+        obs, geo = self._observe()
+        terms, reason = self._reward_and_end(ep, cmd, geo)
+        reward = float(sum(terms.values()))
+        info = self._info(terms, geo.cte_m, reason)
+        if reason:
+            info["metrics"] = loop.result().metrics
+        return obs, reward, bool(reason), False, info
+
+    def _direct(self, a: np.ndarray) -> VehicleCommand:
+        lock = self._ep.steer_lock_rad
+        t_s = float(self._ep.loop.world.data.time)
+        speed = 0.5 * (float(a[1]) + 1.0) * self.max_speed_mps
+        return VehicleCommand(steer_rad=float(a[0]) * lock, speed_mps=speed, t_s=t_s)
+
+    def _residual(self, a: np.ndarray) -> Callable[[VehicleCommand], VehicleCommand]:
+        lock, v_max = self._ep.steer_lock_rad, self.max_speed_mps
+        d_steer = float(a[0]) * self.residual_steer_rad
+        d_speed = float(a[1]) * self.residual_speed_mps
+
+        def correct(auto: VehicleCommand) -> VehicleCommand:
+            return VehicleCommand(
+                steer_rad=min(max(auto.steer_rad + d_steer, -lock), lock),
+                speed_mps=min(max(auto.speed_mps + d_speed, 0.0), v_max),
+                t_s=auto.t_s,
+            )
+
+        return correct
+
+    # -- observation -------------------------------------------------------------------
+    def _cursor(self, ep: _Episode) -> _PathCursor | None:
+        """The cursor on the loop's current path; a new path is searched whole for the
+        previous position, whose arc length becomes the progress reference."""
+        path = ep.loop.path
+        if len(path.xy_map_m) < 2:
+            return None
+        if ep.cursor is None or ep.cursor.path is not path:
+            cur = _PathCursor.of(path)
+            n_seg = len(cur.s_m) - 1
+            cur.index, ep.s_prev_m, _ = project_on_path(
+                path.xy_map_m, cur.s_m, ep.prev_xy_m, 0, n_seg
+            )
+            ep.cursor = cur
+        return ep.cursor
+
+    def _observe(self) -> tuple[np.ndarray, _Geometry]:
+        ep = self._ep
+        loop = ep.loop
+        pose = loop.sense()
+        obs = np.zeros(self.observation_space.shape, dtype=np.float64)
+        obs[0] = loop.world.vehicle_speed_mps()
+        obs[1] = loop.actuation.steer_rad
+        xy = np.array([pose.x_m, pose.y_m])
+        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        rot_T = np.array([[c, -s], [s, c]])  # row vectors: (xy_map - p) @ rot_T = xy_base
+        geo = _Geometry(xy_m=xy)
+        cur = self._cursor(ep)
+        k0 = 4
+        if cur is not None:
+            p, n_seg = cur.path.xy_map_m, len(cur.s_m) - 1
+            hi = int(np.searchsorted(cur.s_m, cur.s_m[cur.index] + _PATH_WINDOW_M)) + 1
+            j, geo.s_m, offset_m = project_on_path(p, cur.s_m, xy, cur.index, min(hi, n_seg))
+            cur.index = j
+            # As the controller's cross_track_error_m: + when the path is left of the car.
+            geo.cte_m = -offset_m
+            geo.remaining_m = float(cur.s_m[-1] - geo.s_m)
+            tangent = math.atan2(p[j + 1, 1] - p[j, 1], p[j + 1, 0] - p[j, 0])
+            obs[2], obs[3] = geo.cte_m, wrap_angle(tangent - pose.yaw_rad)
+            s_pts = geo.s_m + self.path_spacing_m * self._steps_k
+            pts = np.empty((self.n_path_points, 2))
+            pts[:, 0] = np.interp(s_pts, cur.s_m, p[:, 0])
+            pts[:, 1] = np.interp(s_pts, cur.s_m, p[:, 1])
+            obs[k0 : k0 + 2 * self.n_path_points] = ((pts - xy) @ rot_T).ravel()
+        self._observe_cones(obs, xy, rot_T, k0 + 2 * self.n_path_points)
+        np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+        return obs.astype(np.float32), geo
+
+    def _observe_cones(self, obs: np.ndarray, xy: np.ndarray, rot_T: np.ndarray, k0: int) -> None:
+        loop = self._ep.loop
+        cones = loop.cone_map.cones_xy_map_m
+        if len(cones) == 0 or self.n_cones == 0:
+            return
+        xy_base = (cones - xy) @ rot_T
+        order = np.argsort((xy_base * xy_base).sum(axis=1), kind="stable")[: self.n_cones]
+        # Sides are in map order; a cone mapped after the last plan has none yet (0).
+        sides = np.zeros(len(cones))
+        n_sides = min(len(loop.path.cone_sides), len(cones))
+        sides[:n_sides] = loop.path.cone_sides[:n_sides]
+        n = len(order)
+        rows = obs[k0 : k0 + 4 * n].reshape(n, 4)
+        rows[:, :2] = xy_base[order]
+        rows[:, 2] = sides[order]
+        rows[:, 3] = 1.0
+
+    # -- reward ------------------------------------------------------------------------
+    def _reward_and_end(
+        self, ep: _Episode, cmd: VehicleCommand, geo: _Geometry
+    ) -> tuple[dict[str, float], str]:
+        """The reward terms of the step just taken and why the episode ends ("" while it
+        goes on)."""
+        loop, w = ep.loop, self.weights
+        ds_m = geo.s_m - ep.s_prev_m if ep.cursor is not None else 0.0
+        ep.s_prev_m, ep.prev_xy_m = geo.s_m, geo.xy_m
+        ep.progress_m += ds_m
+        new_hits = self._hits(ep)
+        new_wrong = self._passes(ep)
+        steer_change = (cmd.steer_rad - ep.prev_steer_cmd_rad) / ep.steer_lock_rad
+        ep.prev_steer_cmd_rad = cmd.steer_rad
+        terms = {
+            "progress": w.progress_per_m * ds_m,
+            "cone_hit": -w.cone_hit * new_hits,
+            "wrong_side": -w.wrong_side * new_wrong,
+            "lateral_error": -w.lateral_per_m * abs(geo.cte_m),
+            "steer_rate": -w.steer_rate * steer_change**2,
+        }
+        reason = ""
+        if loop.done or (ep.passed.all() and geo.remaining_m < self.finish_distance_m):
+            reason = "course_complete"
+        elif self.terminate_on_hit and ep.hit.any():
+            reason = "cone_hit"
+        elif abs(geo.cte_m) > self.max_cross_track_m:
+            reason = "off_course"
+        return terms, reason
+
+    def _hits(self, ep: _Episode) -> int:
+        """Cones newly hit (as :func:`conesim.metrics.cones_hit`: touched, moved > 5 cm
+        or tilted > 20 deg since the start)."""
+        loop = ep.loop
+        if not len(ep.hit):
+            return 0
+        moved = loop.world.data.xpos[loop.world.cone_body_ids, :2] - loop.initial_cones_xyz[:, :2]
+        hit = (
+            loop.touched
+            | (loop.max_tilt_rad > metrics.TILTED_RAD)
+            | ((moved * moved).sum(axis=1) > metrics.DISPLACED_M**2)
+        )
+        new = int(np.count_nonzero(hit & ~ep.hit))
+        ep.hit = hit
+        return new
+
+    def _cones_in_base(self, ep: _Episode) -> np.ndarray:
+        true = ep.loop.world.vehicle_pose()
+        c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
+        d = ep.loop.initial_cones_xyz[:, :2] - (true.x_m, true.y_m)
+        return d @ np.array([[c, -s], [s, c]])
+
+    def _passes(self, ep: _Episode) -> int:
+        """Marks cones passed this step (x in ``base`` from > 0 to <= 0, |y| < 6 m, as
+        :func:`conesim.metrics.sides_passed`); returns how many on the wrong side."""
+        rel = self._cones_in_base(ep)
+        x = rel[:, 0] - ep.x_ref_m
+        crossing = (ep.cone_x_prev_m > 0) & (x <= 0) & (np.abs(rel[:, 1]) < 6.0) & ~ep.passed
+        ep.cone_x_prev_m = x
+        if not crossing.any():
+            return 0
+        idx = np.flatnonzero(crossing)
+        ep.passed[idx] = True
+        side = np.where(rel[idx, 1] > 0, 1, -1)
+        loop = ep.loop
+        planned = metrics.planned_sides(
+            loop.cone_map.cones_xy_map_m,
+            loop.path.cone_sides,
+            loop.initial_cones_xyz[idx, :2],
+            MAP_TO_TRUTH_RADIUS_M,
+        )
+        wrong = int(((planned != 0) & (planned != side)).sum())
+        ep.wrong_side += wrong
+        return wrong
+
+    def _info(self, terms: dict[str, float], cte_m: float, reason: str) -> dict[str, Any]:
+        ep = self._ep
+        return {
+            "reward_terms": dict(terms),
+            "t_s": float(ep.loop.world.data.time),
+            "loop_seed": ep.loop_seed,
+            "cross_track_error_m": float(cte_m),
+            "progress_m": float(ep.progress_m),
+            "cones_hit": int(ep.hit.sum()),
+            "cones_passed": int(ep.passed.sum()),
+            "wrong_side": int(ep.wrong_side),
+            "course_complete": reason == "course_complete",
+            "end_reason": reason,
+        }
+
+    # -- rendering ---------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        """The ``chase`` camera as an (H, W, 3) uint8 image (``render_mode="rgb_array"``).
+
+        The renderer is made here, on first use, and never touches the dynamics.
+        """
+        if self.render_mode != "rgb_array" or self._ep is None:
+            return None
+        import mujoco  # the renderer only exists once render() is called
+
+        model = self._ep.loop.world.model
+        if self._renderer is None or self._renderer_model is not model:
+            self._close_renderer()
+            h, w = self._render_hw
+            model.vis.global_.offheight = max(model.vis.global_.offheight, h)
+            model.vis.global_.offwidth = max(model.vis.global_.offwidth, w)
+            self._renderer = mujoco.Renderer(model, height=h, width=w)
+            self._renderer_model = model
+        self._renderer.update_scene(self._ep.loop.world.data, camera="chase")
+        return self._renderer.render().copy()
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = None
+        self._renderer_model = None
+
+    def close(self) -> None:
+        self._close_renderer()
+        super().close()
+
+    # -- pickling ----------------------------------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        rng = self._np_random
+        return {
+            "kwargs": self._kwargs,
+            "rng_state": None if rng is None else rng.bit_generator.state,
+            "rng_seed": self._np_random_seed,
+            "episode": None
+            if self._ep is None
+            else (self._ep.loop_seed, [a.copy() for a in self._ep.actions]),
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])
+        if state["episode"] is not None:
+            loop_seed, actions = state["episode"]
+            self._start(loop_seed)
+            for a in actions:
+                self.step(a)
+        if state["rng_state"] is not None:
+            self._np_random = np.random.Generator(np.random.PCG64())
+            self._np_random.bit_generator.state = state["rng_state"]
+        self._np_random_seed = state["rng_seed"]

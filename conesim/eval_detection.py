@@ -1,0 +1,229 @@
+"""``conesim eval-detection``: detection quality of the full perception stack, from the truth.
+
+Runs scenarios closed loop with ``perception = "full"`` and, for every processed scan,
+compares what the stack produced with the truth:
+
+- *candidate recall* and *detection recall* by range bin (0-10, 10-20, 20-30, 30-38 m,
+  horizontal range from the LiDAR): of the cones visible in that scan (ahead, in the
+  camera's view, within 38 m, not occluded), the fraction with a LiDAR candidate (most
+  of whose points hit that cone), and with an *accepted* candidate;
+- *map recall*: of the cones the car passed, the fraction in the final map within
+  ``MATCH_M``; *false cones*: map cones farther than ``MATCH_M`` from every true cone;
+- position error (median, p95) in the sensor frame (each accepted detection, in ``base``
+  after motion compensation, against the true cone in ``base`` at that time) and in the
+  map frame (each mapped cone against its true cone);
+- first-detection range per cone (the LiDAR range at its first accepted detection);
+- wall time per perception stage (ms per scan).
+
+``--baseline FILE`` compares with a stored report and fails (exit 1) naming the scenario
+and bin when a recall drops by more than ``--tolerance`` or the false cones rise.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from conesim.loop import ClosedLoop
+from conesim.scenario import load_scenario
+from sim.sensors.ground_truth import GroundTruthDetector, GroundTruthDetectorConfig
+
+RANGE_BINS_M = ((0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 38.0))
+MATCH_M = 0.5
+
+
+def bin_name(lo: float, hi: float) -> str:
+    return f"{lo:g}-{hi:g}m"
+
+
+def _majority_cone(cone_index: np.ndarray) -> int:
+    hits = cone_index[cone_index >= 0]
+    if hits.size * 2 <= cone_index.size:
+        return -1
+    return int(np.bincount(hits).argmax())
+
+
+class DetectionRecorder:
+    """An observer of a :class:`ClosedLoop` that records, per processed scan, what the
+    stack found against the truth."""
+
+    def __init__(self, loop: ClosedLoop) -> None:
+        self.visible = GroundTruthDetector(loop.world, GroundTruthDetectorConfig())
+        self._last_t = -math.inf
+        n = len(loop.world.cone_body_ids)
+        self.first_range_m = np.full(n, np.nan)
+        self.rows: list[tuple[float, bool, bool]] = []  # (range, has candidate, accepted)
+        self.sensor_err_m: list[float] = []
+        self.scans = 0
+
+    def __call__(self, loop: ClosedLoop) -> None:
+        dbg_dict = loop.perception_debug
+        if not dbg_dict or dbg_dict["t_s"] == self._last_t or loop.perception is None:
+            return
+        self._last_t = dbg_dict["t_s"]
+        self.scans += 1
+        dbg = loop.perception.last_debug
+        labels = loop.latest_cloud_labels
+        assert labels is not None
+        cand_cone = np.array([_majority_cone(labels.cone_index[m]) for m in dbg.members], int)
+        acc_cone = cand_cone[dbg.accepted] if len(cand_cone) else cand_cone
+        true_pose = loop.log["true_pose"][-1]
+        from conesim.msgs import Pose2D
+
+        pose = Pose2D(*true_pose)
+        cones_base = pose.transform_to_base(loop.world.cone_positions_xyz()[:, :2])
+        lidar_x_m = float(loop.lidar.T_base_from_lidar[0, 3]) if loop.lidar else 0.0
+        for i in self.visible.visible_cones():
+            r = float(np.hypot(cones_base[i, 0] - lidar_x_m, cones_base[i, 1]))
+            self.rows.append((r, bool((cand_cone == i).any()), bool((acc_cone == i).any())))
+        for det, i in zip(loop.last_detections, acc_cone, strict=False):
+            if i < 0:
+                continue
+            self.sensor_err_m.append(float(np.linalg.norm(det.xy_base_m - cones_base[i])))
+            if np.isnan(self.first_range_m[i]):
+                self.first_range_m[i] = float(
+                    np.hypot(cones_base[i, 0] - lidar_x_m, cones_base[i, 1])
+                )
+
+
+def _pct(x: list[float] | np.ndarray, q: float) -> float | None:
+    x = np.asarray(x, dtype=np.float64)
+    x = x[~np.isnan(x)]
+    return float(np.percentile(x, q)) if x.size else None
+
+
+def run_one(scenario_name: str, seed: int, duration_s: float | None = None) -> dict[str, Any]:
+    """One closed-loop run with full perception and its detection report."""
+    scenario, path = load_scenario(scenario_name)
+    scenario = scenario.model_copy(update={"perception": "full"})
+    loop = ClosedLoop(scenario, path, seed=seed)
+    rec = DetectionRecorder(loop)
+    loop.observers.append(rec)
+    try:
+        result = loop.run(duration_s)
+    finally:
+        loop.close()
+    rows = np.array(rec.rows, dtype=np.float64).reshape(-1, 3)
+    bins = {}
+    for lo, hi in RANGE_BINS_M:
+        m = (rows[:, 0] >= lo) & (rows[:, 0] < hi)
+        bins[bin_name(lo, hi)] = {
+            "visible": int(m.sum()),
+            "candidate_recall": float(rows[m, 1].mean()) if m.any() else None,
+            "detection_recall": float(rows[m, 2].mean()) if m.any() else None,
+        }
+    true_xy = result.true_cones_xy_m
+    map_xy = result.map_cones_xy_m
+    d = (
+        np.linalg.norm(map_xy[:, None] - true_xy[None], axis=-1)
+        if len(map_xy) and len(true_xy)
+        else np.zeros((len(map_xy), len(true_xy)))
+    )
+    passed = np.array(result.metrics["side_passed"]) != 0
+    mapped = d.min(axis=0) <= MATCH_M if len(map_xy) else np.zeros(len(true_xy), bool)
+    map_err = d.min(axis=0)[mapped] if len(map_xy) else np.zeros(0)
+    first = rec.first_range_m
+    timing = loop.timing.per_call_ms()
+    return {
+        "scenario": scenario.name,
+        "seed": seed,
+        "success": result.metrics["success"],
+        "scans": rec.scans,
+        "bins": bins,
+        "cones_total": int(len(true_xy)),
+        "cones_passed": int(passed.sum()),
+        "map_recall_passed": float(mapped[passed].mean()) if passed.any() else None,
+        "unmapped_passed": np.flatnonzero(passed & ~mapped).tolist(),
+        "false_cones": int((d.min(axis=1) > MATCH_M).sum()) if len(true_xy) else len(map_xy),
+        "sensor_error_median_m": _pct(rec.sensor_err_m, 50),
+        "sensor_error_p95_m": _pct(rec.sensor_err_m, 95),
+        "map_error_median_m": _pct(map_err, 50),
+        "map_error_p95_m": _pct(map_err, 95),
+        "first_detection_range_m": [None if np.isnan(x) else round(float(x), 2) for x in first],
+        "first_detection_range_median_m": _pct(first, 50),
+        "timing_ms": {k: v for k, v in timing.items() if k.startswith(("perception", "lidar"))},
+    }
+
+
+def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per scenario: bins pooled over seeds, worst-case map recall, summed false cones."""
+    out: dict[str, Any] = {}
+    for name in dict.fromkeys(r["scenario"] for r in runs):
+        rs = [r for r in runs if r["scenario"] == name]
+        bins = {}
+        for b in rs[0]["bins"]:
+            vis = sum(r["bins"][b]["visible"] for r in rs)
+
+            bins[b] = {"visible": vis}
+            for key in ("candidate_recall", "detection_recall"):
+                hits = sum((r["bins"][b][key] or 0.0) * r["bins"][b]["visible"] for r in rs)
+                bins[b][key] = hits / vis if vis else None
+        recalls = [r["map_recall_passed"] for r in rs if r["map_recall_passed"] is not None]
+        firsts = [x for r in rs for x in r["first_detection_range_m"] if x is not None]
+        out[name] = {
+            "seeds": [r["seed"] for r in rs],
+            "success": sum(bool(r["success"]) for r in rs),
+            "bins": bins,
+            "map_recall_passed_min": min(recalls) if recalls else None,
+            "false_cones": sum(r["false_cones"] for r in rs),
+            "sensor_error_median_m": _pct([r["sensor_error_median_m"] or np.nan for r in rs], 50),
+            "map_error_median_m": _pct([r["map_error_median_m"] or np.nan for r in rs], 50),
+            "map_error_p95_m": max((r["map_error_p95_m"] or 0.0) for r in rs),
+            "sensor_error_p95_m": max((r["sensor_error_p95_m"] or 0.0) for r in rs),
+            "first_detection_range_median_m": _pct(firsts, 50),
+        }
+    return out
+
+
+def compare_baseline(
+    summary: dict[str, Any], baseline: dict[str, Any], tolerance: float
+) -> list[str]:
+    """Regressions against a baseline summary: one line per failed check."""
+    fails = []
+    for name, base in baseline.items():
+        cur = summary.get(name)
+        if cur is None:
+            continue
+        for b, bb in base["bins"].items():
+            for key in ("candidate_recall", "detection_recall"):
+                was, now = bb.get(key), cur["bins"].get(b, {}).get(key)
+                if was is not None and now is not None and now < was - tolerance:
+                    fails.append(f"{name}: bin {b}: {key} dropped {was:.3f} -> {now:.3f}")
+        if cur["false_cones"] > base["false_cones"]:
+            fails.append(
+                f"{name}: false cones in map rose {base['false_cones']} -> {cur['false_cones']}"
+            )
+        was, now = base.get("map_recall_passed_min"), cur.get("map_recall_passed_min")
+        if was is not None and now is not None and now < was - tolerance:
+            fails.append(f"{name}: map recall of passed cones dropped {was:.3f} -> {now:.3f}")
+    return fails
+
+
+def markdown_report(summary: dict[str, Any]) -> str:
+    lines = [
+        "| scenario | seeds ok | " + " | ".join(f"cand / det recall {b}" for b in
+                                                   next(iter(summary.values()))["bins"])
+        + " | map recall (min) | false cones | sensor err med / p95 (m) | map err med / p95 (m)"
+        " | first det. range median (m) |",
+    ]  # fmt: skip
+    lines.append("|---" * (lines[0].count("|") - 1) + "|")
+    for name, s in summary.items():
+        cells = [name, f"{s['success']}/{len(s['seeds'])}"]
+        for b in s["bins"].values():
+            c, d = b["candidate_recall"], b["detection_recall"]
+            cells.append("-" if c is None else f"{c:.2f} / {d:.2f} (n={b['visible']})")
+        cells += [
+            _f(s["map_recall_passed_min"]),
+            str(s["false_cones"]),
+            f"{_f(s['sensor_error_median_m'], 3)} / {_f(s['sensor_error_p95_m'], 3)}",
+            f"{_f(s['map_error_median_m'], 3)} / {_f(s['map_error_p95_m'], 3)}",
+            _f(s["first_detection_range_median_m"], 1),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _f(x: float | None, nd: int = 2) -> str:
+    return "-" if x is None else f"{x:.{nd}f}"

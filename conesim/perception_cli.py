@@ -1,0 +1,241 @@
+"""The perception verbs of ``conesim``: ``dataset``, ``train``, ``eval-classifiers``,
+``eval-detection`` (issue 4). :func:`add_perception_verbs` adds them to the parser."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+EXIT_OK, EXIT_FAILED = 0, 1
+
+
+def _user_error(msg: str) -> Exception:
+    from conesim.cli import UserError
+
+    return UserError(msg)
+
+
+def _progress(label: str, total: float, quiet: bool = False):
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn(f"[bold]{label}[/bold]"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=True,
+        disable=quiet,
+    )
+
+
+def cmd_dataset(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from conesim.dataset import SPLITS, generate, write_split
+
+    if args.split not in SPLITS:
+        raise _user_error(f"--split: must be one of {', '.join(SPLITS)} (got {args.split!r})")
+    if args.n < 1:
+        raise _user_error(f"--n: must be >= 1 (got {args.n})")
+    with _progress(f"dataset {args.split}", args.n, args.quiet) as bar:
+        task = bar.add_task("crops", total=args.n)
+        arrays, meta = generate(
+            args.split, args.n, args.seed, progress=lambda k: bar.update(task, completed=k)
+        )
+    path = write_split(Path(args.out), args.split, arrays, meta)
+    Console().print(
+        f"{args.split}: {meta['n']} crops ({meta['positives']} cones, "
+        f"{meta['n'] - meta['positives']} negatives) from {meta['scenes']} scenes in "
+        f"{meta['seconds']:.0f} s ({1e3 * meta['seconds'] / max(meta['n'], 1):.1f} ms/crop) "
+        f"-> {path}",
+        highlight=False,
+    )
+    return EXIT_OK
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from conesim.train import TrainConfig, save, train
+
+    data = Path(args.data)
+    for split in ("train", "validation"):
+        if not (data / f"{split}.npz").is_file():
+            raise _user_error(f"--data: {data / f'{split}.npz'} not found (conesim dataset)")
+    if not 1 <= args.threads <= 2:
+        raise _user_error(f"--threads: must be 1 or 2 (got {args.threads})")
+    cfg = TrainConfig(iterations=args.iterations, threads=args.threads, l1=args.l1)
+    with _progress("train", args.iterations, args.quiet) as bar:
+        task = bar.add_task("iterations", total=args.iterations)
+        net, meta = train(
+            data, args.seed, cfg, progress=lambda it, _loss: bar.update(task, completed=it)
+        )
+    out = Path(args.out)
+    save(net, meta, out)
+    m = meta.training["metrics"]
+    for split, r in m.items():
+        Console().print(
+            f"{split:10s} acc {100 * r['accuracy']:.2f} %  TPR {100 * r['tpr']:.2f} %  "
+            f"FPR {100 * r['fpr']:.2f} %  (n={r['n']})",
+            highlight=False,
+        )
+    Console().print(f"threshold {meta.threshold:.4f}; wrote {out}", highlight=False)
+    return EXIT_OK
+
+
+def cmd_eval_classifiers(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from conesim.cli import write_json
+    from conesim.evaluate import THESIS, crop_grids, evaluate_classifiers, markdown_table, plot_roc
+
+    data = Path(args.data)
+    if not (data / f"{args.split}.npz").is_file():
+        raise _user_error(f"--data: {data / f'{args.split}.npz'} not found (conesim dataset)")
+    res = evaluate_classifiers(data, args.split)
+    out = Path(args.out)
+    t = Table(title=f"classifiers on {args.split} ({res['n']} crops, {res['positives']} cones)")
+    for col in ("approach", "acc %", "TPR %", "FPR %", "ms single", "ms batched", "thesis"):
+        t.add_column(col, justify="right")
+    for name, r in res["classifiers"].items():
+        th = THESIS[name]
+        t.add_row(name, f"{100 * r['accuracy']:.2f}", f"{100 * r['tpr']:.2f}",
+                  f"{100 * r['fpr']:.2f}", f"{r['single_ms']:.3f}", f"{r['batched_ms']:.4f}",
+                  f"{th[0]} / {th[1]} / {th[2]} / {th[3]} ms")  # fmt: skip
+    Console().print(t)
+    Console().print(
+        f"MobileNetV2-class: {res['mobilenet_v2_ms_per_crop_batched']:.2f} ms/crop "
+        f"({res['mobilenet_over_cnn']:.0f} x the CNN); CNN targets met: {res['targets_met']}",
+        highlight=False,
+    )
+    write_json(out / "classifiers.json", {k: v for k, v in res.items() if k != "roc"})
+    (out / "classifiers.md").write_text(markdown_table(res), encoding="utf-8")
+    plot_roc(res, out / "roc.png")
+    written = [out / "classifiers.json", out / "classifiers.md", out / "roc.png"]
+    if args.split == "validation":
+        written += crop_grids(data, out)
+    Console().print("wrote " + ", ".join(str(p) for p in written), highlight=False)
+    return EXIT_OK
+
+
+def cmd_eval_detection(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from conesim.cli import _load, write_json
+    from conesim.eval_detection import aggregate, compare_baseline, markdown_report, run_one
+
+    if args.seeds < 1:
+        raise _user_error(f"--seeds: must be >= 1 (got {args.seeds})")
+    for name in args.scenarios:
+        _load(name)  # bad names: one line, exit 2
+    baseline = _read_baseline(args.baseline) if args.baseline else None
+    runs = []
+    total = len(args.scenarios) * args.seeds
+    with _progress("eval-detection", total, args.quiet) as bar:
+        task = bar.add_task("runs", total=total)
+        for name in args.scenarios:
+            for seed in range(args.seed_start, args.seed_start + args.seeds):
+                runs.append(run_one(name, seed, args.duration))
+                bar.advance(task)
+    summary = aggregate(runs)
+    report = markdown_report(summary)
+    Console().print(report, highlight=False, markup=False)
+    out = Path(args.out)
+    write_json(out / "detection.json", {"summary": summary, "runs": runs})
+    (out / "detection.md").write_text(report, encoding="utf-8")
+    if args.write_baseline:
+        write_json(Path(args.write_baseline), summary)
+    if baseline is not None:
+        fails = compare_baseline(summary, baseline, args.tolerance)
+        for f in fails:
+            Console(stderr=True).print(f"[red]regression[/red] {f}", highlight=False)
+        if fails:
+            return EXIT_FAILED
+        Console().print("no regression against the baseline", highlight=False)
+    return EXIT_OK
+
+
+def _read_baseline(path: str) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as e:
+        raise _user_error(f"--baseline: cannot read {p}: {e}") from None
+
+
+def add_perception_verbs(sub: Any) -> None:
+    """Adds ``dataset``, ``train``, ``eval-classifiers`` and ``eval-detection``."""
+    d = sub.add_parser(
+        "dataset",
+        help="make a labelled crop dataset in the simulator",
+        description="Randomised scenes (cones, street distractors, lighting, vehicle poses); "
+        "candidates from the real LiDAR stage, crops from the camera, labels from the truth. "
+        "Writes DIR/<split>.npz. Splits have disjoint scenes and different lighting.",
+    )
+    d.add_argument("--split", required=True, help="train, test or validation")
+    d.add_argument("--n", type=int, required=True, help="number of crops")
+    d.add_argument("--out", default="data/crops", help="output folder (default data/crops)")
+    d.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.set_defaults(func=cmd_dataset)
+
+    t = sub.add_parser(
+        "train",
+        help="train the LAB CNN deterministically",
+        description="Train the cone CNN on DIR/train.npz (Adam, lr 0.001, batch 64, L1), "
+        "pick the threshold on DIR/validation.npz's ROC (highest TPR at FPR <= 0.5 %%) and "
+        "write the state_dict and its JSON sidecar.",
+    )
+    t.add_argument("--data", required=True, help="folder with train.npz and validation.npz")
+    t.add_argument("--out", default="assets/models/cone_cnn.pt", help="weights file")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--iterations", type=int, default=2000, help="default 2000 (the thesis)")
+    t.add_argument("--l1", type=float, default=1e-4, help="L1 factor (default 1e-4)")
+    t.add_argument("--threads", type=int, default=1, help="torch threads, 1 or 2")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_train)
+
+    e = sub.add_parser(
+        "eval-classifiers",
+        help="the thesis' classifier table, roc.png and crop grids",
+        description="Accuracy, TPR, FPR and ms per crop (single and batched, one thread) of "
+        "colour, triangle, cnn and filtered_cnn beside the thesis' numbers; a MobileNetV2-"
+        "class network timed on the same crops. Writes classifiers.json/.md, roc.png and, "
+        "on the validation split, crops_*.png.",
+    )
+    e.add_argument("--data", required=True, help="dataset folder")
+    e.add_argument("--split", default="validation", help="split to evaluate (validation)")
+    e.add_argument("--out", default="out/classifiers", help="output folder")
+    e.set_defaults(func=cmd_eval_classifiers)
+
+    v = sub.add_parser(
+        "eval-detection",
+        help="detection recall, false cones, position error; regression check",
+        description="Run SCENARIO... closed loop with perception = full over --seeds seeds "
+        "and report candidate / detection recall by range bin, map recall of passed cones, "
+        "false cones, position errors, first-detection range and time per stage. With "
+        "--baseline FILE exit 1 naming the bin on a regression.",
+    )
+    v.add_argument("scenarios", nargs="+", metavar="SCENARIO")
+    v.add_argument("--seeds", type=int, default=1, help="seeds per scenario (default 1)")
+    v.add_argument("--seed-start", type=int, default=0)
+    v.add_argument("--duration", type=float, default=None, help="override duration_s")
+    v.add_argument("--baseline", default=None, help="summary JSON to compare with")
+    v.add_argument("--write-baseline", default=None, help="write the summary JSON here")
+    v.add_argument("--tolerance", type=float, default=0.05, help="recall drop allowed")
+    v.add_argument("--out", default="out/detection", help="output folder")
+    v.add_argument("--quiet", action="store_true", help="no progress bar")
+    v.set_defaults(func=cmd_eval_detection)

@@ -1,0 +1,200 @@
+"""LiDAR cone-candidate extraction with the thesis' simple constraints.
+
+Source: the thesis, section "LiDAR Based Candidate Extraction": an intensity threshold
+set *below* the intensity of the cone's orange surface (so both the orange plastic and
+the white retroreflective bands pass, and so do number plates, lamps and backlights),
+plus geometric constraints for a cone standing on the ground ahead of the car. Recall
+matters more than precision here: the camera classifier removes the false candidates.
+
+Steps (all in the ``lidar`` frame, whose axes are parallel to ``base``):
+1. keep points with ``intensity >= intensity_min``, ahead (x > 0), within
+   ``range_max_m`` horizontally, inside the camera's horizontal field of view and in a
+   height window above the ground;
+2. cluster the survivors on an xy grid (8-connected cells of ``cluster_cell_m``);
+3. drop clusters wider than a cone, and clusters with any point (of any intensity) above
+   cone height at that spot (a car, a bin, a pole: "nothing above cone height");
+4. the candidate's position is the cone's *base centre*: each surface hit is pushed back
+   along its horizontal ray by the depth of the cone's circular section at that height
+   (``sqrt(r(h)^2 - d^2)``, ``d`` the hit's lateral offset from the cluster's bearing),
+   and z is set to the ground.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import ConeCandidate, PointCloud
+
+
+class CandidateConfig(BaseModel):
+    """Thresholds of the candidate extraction (defaults: the thesis cone, VLP-16 roof mount)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    intensity_min: int = Field(
+        35, ge=0, le=255, description="below the orange surface (45), above car paint (30)"
+    )
+    range_max_m: float = Field(38.0, gt=0.0, le=120.0)
+    range_min_m: float = Field(1.0, ge=0.0, le=10.0)
+    height_min_m: float = Field(-0.25, ge=-1.0, le=0.5, description="above the ground plane")
+    height_max_m: float = Field(0.70, gt=0.0, le=2.0)
+    above_min_m: float = Field(0.85, gt=0.0, le=3.0, description="a point higher than this ...")
+    above_max_m: float = Field(2.5, gt=0.0, le=10.0, description="... and lower than this")
+    above_radius_m: float = Field(0.35, gt=0.0, le=2.0, description="... this close kills it")
+    cluster_cell_m: float = Field(0.35, gt=0.01, le=2.0)
+    cluster_extent_max_m: float = Field(0.9, gt=0.0, le=5.0)
+    cone_radius_base_m: float = Field(0.13, gt=0.0, le=1.0)
+    cone_radius_top_m: float = Field(0.025, ge=0.0, le=1.0)
+    cone_height_m: float = Field(0.50, gt=0.0, le=2.0)
+
+
+def lidar_height_m(T_base_from_lidar: np.ndarray) -> float:
+    """Height of the LiDAR origin above the ground (``base`` origin is on the ground)."""
+    return float(np.asarray(T_base_from_lidar)[2, 3])
+
+
+def cone_radius_at_m(height_m: np.ndarray, config: CandidateConfig) -> np.ndarray:
+    """The cone's radius (m) at heights above the ground (m), clipped to the cone."""
+    frac = np.clip(np.asarray(height_m, dtype=np.float64) / config.cone_height_m, 0.0, 1.0)
+    return config.cone_radius_base_m + frac * (config.cone_radius_top_m - config.cone_radius_base_m)
+
+
+def _point_mask(
+    xyz: np.ndarray, height: np.ndarray, intensity: np.ndarray, half_fov_rad: float, c
+) -> np.ndarray:
+    r = np.hypot(xyz[:, 0], xyz[:, 1])
+    bearing = np.arctan2(xyz[:, 1], xyz[:, 0])
+    return (
+        (intensity >= c.intensity_min)
+        & (xyz[:, 0] > 0.0)
+        & (r >= c.range_min_m)
+        & (r <= c.range_max_m)
+        & (np.abs(bearing) <= half_fov_rad)
+        & (height >= c.height_min_m)
+        & (height <= c.height_max_m)
+    )
+
+
+def grid_clusters(xy_m: np.ndarray, cell_m: float) -> np.ndarray:
+    """Connected components of occupied xy grid cells (8-neighbourhood).
+
+    Args:
+        xy_m: (N, 2) points.
+        cell_m: grid cell size.
+
+    Returns:
+        (N,) int cluster label per point, 0..K-1, in order of first appearance.
+    """
+    if len(xy_m) == 0:
+        return np.zeros(0, dtype=np.int64)
+    cells = np.floor(xy_m / cell_m).astype(np.int64)
+    uniq, inverse = np.unique(cells, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(uniq)}
+    label = np.full(len(uniq), -1, dtype=np.int64)
+    n_labels = 0
+    for start in range(len(uniq)):
+        if label[start] >= 0:
+            continue
+        label[start] = n_labels
+        stack = [start]
+        while stack:
+            k = stack.pop()
+            a, b = uniq[k]
+            for da in (-1, 0, 1):
+                for db in (-1, 0, 1):
+                    j = index.get((int(a + da), int(b + db)))
+                    if j is not None and label[j] < 0:
+                        label[j] = n_labels
+                        stack.append(j)
+        n_labels += 1
+    point_label = label[inverse]
+    # Renumber in order of first appearance so results do not depend on np.unique's order.
+    _, first = np.unique(point_label, return_index=True)
+    order = np.argsort(np.argsort(first))
+    return order[point_label]
+
+
+def base_centre_xy(xy_m: np.ndarray, height_m: np.ndarray, config: CandidateConfig) -> np.ndarray:
+    """The cone's base centre (xy, lidar frame) from surface hits on it.
+
+    Each hit lies on a circle of radius r(h) around the cone's axis. For a hit at lateral
+    offset d from the cluster's mean bearing the axis is sqrt(r^2 - d^2) further along
+    the ray (d = 0: exactly r behind the hit).
+
+    Args:
+        xy_m: (N, 2) hits in the lidar frame.
+        height_m: (N,) their heights above the ground.
+        config: cone shape.
+
+    Returns:
+        (2,) estimated base centre.
+    """
+    bearing = math.atan2(float(np.mean(xy_m[:, 1])), float(np.mean(xy_m[:, 0])))
+    u = np.array([math.cos(bearing), math.sin(bearing)])  # along the mean ray
+    n = np.array([-u[1], u[0]])  # lateral
+    along = xy_m @ u
+    lateral = xy_m @ n
+    r = cone_radius_at_m(height_m, config)
+    d = np.clip(lateral - float(np.mean(lateral)), -r, r)
+    axis_along = along + np.sqrt(np.maximum(r * r - d * d, 0.0))
+    return float(np.mean(axis_along)) * u + float(np.mean(lateral)) * n
+
+
+def _blocked(centre_xy: np.ndarray, high_xy: np.ndarray, radius_m: float) -> bool:
+    if len(high_xy) == 0:
+        return False
+    return bool((np.sum((high_xy - centre_xy) ** 2, axis=1) <= radius_m**2).any())
+
+
+def extract_candidates(
+    cloud: PointCloud,
+    config: CandidateConfig,
+    half_fov_rad: float = math.pi,
+) -> tuple[list[ConeCandidate], list[np.ndarray]]:
+    """Cone candidates in one scan.
+
+    Args:
+        cloud: a scan in the ``lidar`` frame.
+        config: thresholds.
+        half_fov_rad: half the camera's horizontal field of view (candidates must be
+            inside it to be classified).
+
+    Returns:
+        The candidates (base centre in the ``lidar`` frame, z on the ground) and, per
+        candidate, the indices into ``cloud`` of the points behind it.
+    """
+    xyz = np.asarray(cloud.xyz_m, dtype=np.float64).reshape(-1, 3)
+    intensity = np.asarray(cloud.intensity).reshape(-1)
+    ground_z = -lidar_height_m(cloud.T_base_from_lidar)
+    height = xyz[:, 2] - ground_z
+    keep = np.flatnonzero(_point_mask(xyz, height, intensity, half_fov_rad, config))
+    if keep.size == 0:
+        return [], []
+    high = (height > config.above_min_m) & (height < config.above_max_m) & (xyz[:, 0] > 0.0)
+    high_xy = xyz[high, :2]
+    labels = grid_clusters(xyz[keep, :2], config.cluster_cell_m)
+    candidates: list[ConeCandidate] = []
+    members: list[np.ndarray] = []
+    for k in range(int(labels.max()) + 1):
+        idx = keep[labels == k]
+        xy = xyz[idx, :2]
+        extent = float(np.max(np.ptp(xy, axis=0))) if len(idx) > 1 else 0.0
+        if extent > config.cluster_extent_max_m:
+            continue
+        centre = base_centre_xy(xy, height[idx], config)
+        if _blocked(centre, high_xy, config.above_radius_m):
+            continue
+        candidates.append(
+            ConeCandidate(
+                xyz_lidar_m=np.array([centre[0], centre[1], ground_z]),
+                n_points=int(len(idx)),
+                max_intensity=int(intensity[idx].max()),
+                t_s=float(np.mean(np.asarray(cloud.t_s)[idx])),
+            )
+        )
+        members.append(idx)
+    return candidates, members

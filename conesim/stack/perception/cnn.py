@@ -1,0 +1,110 @@
+"""The small convolutional cone classifier (the thesis' final network, rebuilt in torch).
+
+Source: the thesis, section "Image Based Cone Detection": a small CNN on crops
+converted to the LAB colour space (colour separated from brightness) and normalised,
+trained with L1 regularisation. Its exact layer sizes are in a figure the text does not
+reproduce; this network is sized for <= 0.2 ms per crop batched on one CPU core: three
+3x3 conv + ReLU + 2x2 max-pool blocks (8, 16, 16 channels) on a 32x32 crop, then one
+linear layer to a logit.
+
+Weights are a plain ``state_dict`` (``torch.load(path, weights_only=True)``) with a
+JSON sidecar (``<name>.json``) holding the input size, the LAB normalisation, the
+operating threshold and the training metrics.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class CnnMeta:
+    """The sidecar of a trained network."""
+
+    input_px: int = 32
+    channels: tuple[int, int, int] = (8, 16, 16)
+    lab_mean: tuple[float, float, float] = (128.0, 128.0, 128.0)
+    lab_std: tuple[float, float, float] = (64.0, 16.0, 16.0)
+    threshold: float = 0.5
+    training: dict = field(default_factory=dict)
+
+    def write(self, path: Path) -> None:
+        path.write_text(json.dumps(asdict(self), indent=2) + "\n", encoding="utf-8")
+
+    @classmethod
+    def read(cls, path: Path) -> CnnMeta:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+        raw["channels"] = tuple(raw["channels"])
+        raw["lab_mean"] = tuple(raw["lab_mean"])
+        raw["lab_std"] = tuple(raw["lab_std"])
+        return cls(**raw)
+
+
+def sidecar_path(weights_path: Path) -> Path:
+    """``cone_cnn.pt`` -> ``cone_cnn.json``."""
+    return Path(weights_path).with_suffix(".json")
+
+
+class ConeNet(nn.Module):
+    """Three conv blocks and a linear layer; input (N, 3, S, S) normalised LAB, output
+    (N,) logits (cone vs not)."""
+
+    def __init__(self, input_px: int = 32, channels: tuple[int, int, int] = (8, 16, 16)):
+        super().__init__()
+        if input_px % 8:
+            raise ValueError(f"input_px must be a multiple of 8 (got {input_px})")
+        c1, c2, c3 = channels
+        self.features = nn.Sequential(
+            nn.Conv2d(3, c1, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(2),
+            nn.Conv2d(c1, c2, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(2),
+            nn.Conv2d(c2, c3, 3, padding=1),
+            nn.ReLU(inplace=True),
+            nn.MaxPool2d(2),
+        )
+        self.head = nn.Linear(c3 * (input_px // 8) ** 2, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(torch.flatten(self.features(x), 1)).squeeze(1)
+
+    def l1_penalty(self) -> torch.Tensor:
+        """Sum of |w| over the weights (not the biases): the thesis' L1 regulariser."""
+        return sum(p.abs().sum() for n, p in self.named_parameters() if n.endswith("weight"))
+
+
+def rgb_to_lab(crops_rgb: np.ndarray) -> np.ndarray:
+    """(N, H, W, 3) uint8 RGB -> (N, H, W, 3) uint8 LAB (OpenCV's 8-bit scaling)."""
+    c = np.ascontiguousarray(crops_rgb, dtype=np.uint8)
+    n, h, w, _ = c.shape
+    if n == 0:
+        return c.copy()
+    # One cvtColor call on the crops stacked vertically.
+    return cv2.cvtColor(c.reshape(n * h, w, 3), cv2.COLOR_RGB2LAB).reshape(n, h, w, 3)
+
+
+def to_input(crops_rgb: np.ndarray, meta: CnnMeta) -> torch.Tensor:
+    """Crops (N, S, S, 3) uint8 RGB -> normalised LAB tensor (N, 3, S, S) float32."""
+    lab = rgb_to_lab(crops_rgb).astype(np.float32)
+    lab -= np.asarray(meta.lab_mean, dtype=np.float32)
+    lab /= np.asarray(meta.lab_std, dtype=np.float32)
+    return torch.from_numpy(np.ascontiguousarray(lab.transpose(0, 3, 1, 2)))
+
+
+def load_cnn(weights_path: Path) -> tuple[ConeNet, CnnMeta]:
+    """Loads a trained network (state_dict, ``weights_only=True``) and its sidecar."""
+    weights_path = Path(weights_path)
+    meta = CnnMeta.read(sidecar_path(weights_path))
+    net = ConeNet(meta.input_px, meta.channels)
+    net.load_state_dict(torch.load(weights_path, weights_only=True, map_location="cpu"))
+    net.eval()
+    return net, meta

@@ -1,0 +1,71 @@
+"""Configuration of the perception stack (no torch, no OpenCV: the scenario schema loads it).
+
+``PerceptionConfig`` is the scenario table ``[detector]``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.stack.perception.candidates import CandidateConfig
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_WEIGHTS = REPO_ROOT / "assets" / "models" / "cone_cnn.pt"
+ClassifierName = Literal["cnn", "colour", "triangle", "filtered_cnn"]
+CLASSIFIER_NAMES: tuple[str, ...] = ("cnn", "colour", "triangle", "filtered_cnn")
+
+
+class ColourConfig(BaseModel):
+    """HSV orange window (OpenCV scale: H 0-180, S and V 0-255) and the fraction threshold."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    hue_min: int = Field(0, ge=0, le=180)
+    hue_max: int = Field(22, ge=0, le=180)
+    saturation_min: int = Field(110, ge=0, le=255)
+    value_min: int = Field(60, ge=0, le=255)
+    fraction_threshold: float = Field(0.04, ge=0.0, le=1.0)
+
+
+class TriangleConfig(BaseModel):
+    """Canny + Hough parameters and the accepted enclosed angle of the cone's sides."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    canny_low: int = Field(50, ge=0, le=1000)
+    canny_high: int = Field(150, ge=0, le=1000)
+    hough_threshold: int = Field(6, ge=1, le=200)
+    min_line_frac: float = Field(0.2, gt=0.0, le=1.0, description="of the crop side")
+    max_gap_frac: float = Field(0.1, ge=0.0, le=1.0)
+    angle_min_deg: float = Field(12.0, ge=0.0, le=180.0)
+    angle_max_deg: float = Field(60.0, ge=0.0, le=180.0)
+    side_tilt_min_deg: float = Field(3.0, ge=0.0, le=90.0, description="from vertical")
+    side_tilt_max_deg: float = Field(40.0, ge=0.0, le=90.0)
+
+
+class PerceptionConfig(BaseModel):
+    """The perception stack (scenario table ``[detector]``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    classifier: ClassifierName = "cnn"
+    weights: str = Field(
+        str(DEFAULT_WEIGHTS.relative_to(REPO_ROOT)), description="relative to the repo root"
+    )
+    cnn_threshold: float | None = Field(None, ge=0.0, le=1.0, description="None: sidecar's")
+    input_px: int = Field(32, ge=8, le=256)
+    crop_margin: float = Field(0.3, ge=0.0, le=2.0, description="of the cone height, each side")
+    min_crop_px: int = Field(8, ge=2, le=256)
+    torch_threads: int = Field(
+        1, ge=0, le=64, description="set at construction; 0 leaves torch's setting alone"
+    )
+    candidates: CandidateConfig = CandidateConfig()
+    colour: ColourConfig = ColourConfig()
+    triangle: TriangleConfig = TriangleConfig()
+
+    def weights_path(self) -> Path:
+        p = Path(self.weights)
+        return p if p.is_absolute() else REPO_ROOT / p

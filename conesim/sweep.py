@@ -1,0 +1,227 @@
+"""Seed sweeps: one scenario, N seeds, in parallel; success rate with its 95 % interval.
+
+Each seed is one independent :class:`~conesim.loop.ClosedLoop` run (the run's randomness
+is split per component from the seed, ``conesim.loop.component_rng``), so a seed's
+result depends only on the scenario and the seed, never on the worker count, the order
+runs finish in, or the backend. Results are always reported in seed order.
+
+Backends:
+
+- ``local`` (default): a :class:`concurrent.futures.ProcessPoolExecutor` with the
+  ``spawn`` start method (no forked MuJoCo or GL state).
+- ``ray`` (optional extra ``pip install -e ".[ray]"``): one Ray task per seed, to spread
+  a sweep over a cluster (``RAY_ADDRESS`` set: connects to it; unset: starts a local
+  instance). A local Ray instance's GCS, raylet and object-manager ports listen on all
+  network interfaces of the machine: only start it on a trusted network. conesim never
+  starts Ray unless ``--backend ray`` is given.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+Z_95 = 1.959963984540054
+
+#: per-run fields, in CSV column order; all deterministic for a (scenario, seed)
+RUN_FIELDS = (
+    "seed",
+    "success",
+    "cones_total",
+    "cones_hit",
+    "cones_passed",
+    "wrong_side",
+    "cones_mapped",
+    "false_cones_in_map",
+    "min_clearance_m",
+    "course_complete",
+    "distance_m",
+    "sim_time_s",
+    "final_position_error_m",
+    "max_position_error_m",
+    "final_yaw_error_rad",
+)
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (Wilson, JASA 1927).
+
+    ``centre = (p + z^2 / 2n) / (1 + z^2 / n)``,
+    ``half = z / (1 + z^2 / n) * sqrt(p (1 - p) / n + z^2 / 4n^2)``.
+    """
+    if n <= 0:
+        return 0.0, 1.0
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def run_one(scenario_path: str, seed: int, duration_s: float | None = None) -> dict[str, Any]:
+    """Runs one seed; returns its per-run record (``RUN_FIELDS`` + ``clearance_m``)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from conesim.loop import ClosedLoop
+    from conesim.scenario import load_scenario
+
+    scenario, path = load_scenario(scenario_path)
+    result = ClosedLoop(scenario, path, seed=seed).run(duration_s)
+    m = result.metrics
+    err = np.hypot(*(result.est_traj[:, :2] - result.true_traj[:, :2]).T)
+    dyaw = (result.est_traj[:, 2] - result.true_traj[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    rec: dict[str, Any] = {k: m[k] for k in RUN_FIELDS if k in m}
+    rec.update(
+        seed=int(seed),
+        final_position_error_m=float(err[-1]) if len(err) else 0.0,
+        max_position_error_m=float(err.max()) if len(err) else 0.0,
+        final_yaw_error_rad=float(dyaw[-1]) if len(dyaw) else 0.0,
+        clearance_m=list(m["clearance_m"]),
+        wall_time_s=float(m["wall_time_s"]),
+    )
+    return rec
+
+
+def _run_local(
+    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, progress
+) -> list[dict[str, Any]]:
+    if workers == 1:
+        out = []
+        for s in seeds:
+            out.append(run_one(path, s, duration_s))
+            progress()
+        return out
+    records: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(run_one, path, s, duration_s) for s in seeds]
+        for f in as_completed(futures):
+            records.append(f.result())
+            progress()
+    return records
+
+
+def ray_available() -> bool:
+    """Whether the optional ``ray`` package is importable (never starts Ray)."""
+    import importlib.util
+
+    return importlib.util.find_spec("ray") is not None
+
+
+def _run_ray(
+    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, progress
+) -> list[dict[str, Any]]:
+    import ray
+
+    started = False
+    if not ray.is_initialized():
+        if os.environ.get("RAY_ADDRESS"):
+            ray.init(address=os.environ["RAY_ADDRESS"])
+        else:  # a local instance: its ports listen on all interfaces (see module doc)
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(run_one)
+        pending = [remote.remote(path, s, duration_s) for s in seeds]
+        records = []
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            records.extend(ray.get(done))
+            progress()
+        return records
+    finally:
+        if started:
+            ray.shutdown()
+
+
+@dataclass
+class SweepResult:
+    """A sweep's per-seed records (in seed order) and its summary."""
+
+    scenario: str
+    records: list[dict[str, Any]]
+    summary: dict[str, Any]
+
+
+def summarise(scenario: str, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Success rate with its Wilson 95 % interval, cones hit per run, clearances."""
+    n = len(records)
+    k = sum(bool(r["success"]) for r in records)
+    lo, hi = wilson_interval(k, n)
+    hits = np.array([r["cones_hit"] for r in records], dtype=np.int64)
+    min_clear = np.array(
+        [r["min_clearance_m"] for r in records if r["min_clearance_m"] is not None]
+    )
+    all_clear = np.array([c for r in records for c in r["clearance_m"]], dtype=np.float64)
+    final_err = np.array([r["final_position_error_m"] for r in records])
+
+    def quantiles(a: np.ndarray) -> dict[str, float | None]:
+        if a.size == 0:
+            return {q: None for q in ("min", "p5", "p25", "p50", "p75", "p95", "max")}
+        qs = np.quantile(a, [0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0])
+        names = ("min", "p5", "p25", "p50", "p75", "p95", "max")
+        return {name: round(float(v), 4) for name, v in zip(names, qs, strict=True)}
+
+    return {
+        "scenario": scenario,
+        "runs": n,
+        "successes": k,
+        "success_rate": k / n if n else 0.0,
+        "success_rate_ci95": [lo, hi],
+        "cones_hit_per_run_mean": float(hits.mean()) if n else 0.0,
+        "cones_hit_per_run_hist": {int(v): int((hits == v).sum()) for v in np.unique(hits)},
+        "min_clearance_m": quantiles(min_clear),
+        "clearance_m": quantiles(all_clear),
+        "final_position_error_m": quantiles(final_err),
+    }
+
+
+def sweep(
+    scenario_path: str | Path,
+    seeds: Sequence[int],
+    workers: int = 1,
+    backend: str = "local",
+    duration_s: float | None = None,
+    progress: Callable[[], None] | None = None,
+) -> SweepResult:
+    """Runs every seed and summarises.
+
+    Args:
+        scenario_path: a validated scenario file.
+        seeds: the seeds to run.
+        workers: parallel processes (local) or CPUs for a local Ray instance.
+        backend: ``"local"`` or ``"ray"``.
+        duration_s: overrides the scenario's duration.
+        progress: called once per finished run.
+    """
+    from conesim.scenario import load_scenario
+
+    scenario, path = load_scenario(scenario_path)
+    tick = progress if progress is not None else (lambda: None)
+    runner = _run_ray if backend == "ray" else _run_local
+    records = runner(str(path), list(seeds), max(1, int(workers)), duration_s, tick)
+    records.sort(key=lambda r: r["seed"])
+    return SweepResult(scenario.name, records, summarise(scenario.name, records))
+
+
+def write_outputs(result: SweepResult, out_dir: Path, meta: dict[str, Any]) -> tuple[Path, Path]:
+    """Writes ``sweep.json`` (summary, meta, per-seed records) and ``sweep.csv``."""
+    import json
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    js, cs = out_dir / "sweep.json", out_dir / "sweep.csv"
+    doc = {"summary": result.summary, "meta": meta, "runs": result.records}
+    js.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    with cs.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(RUN_FIELDS)
+        for r in result.records:
+            w.writerow([r.get(k) for k in RUN_FIELDS])
+    return js, cs

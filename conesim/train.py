@@ -1,0 +1,146 @@
+"""Training of the LAB CNN (``conesim train --data DIR --out assets/models/cone_cnn.pt``).
+
+As the thesis: Adam at lr 0.001, batch 64, L1 regularisation of the weights, a fixed
+number of iterations (the thesis: 2000). Deterministic: ``torch.manual_seed``,
+``torch.use_deterministic_algorithms(True)``, a seeded batch sampler and 1-2 threads,
+so the same data and seed give the same weights bit for bit.
+
+The operating threshold is taken from the validation ROC: the lowest threshold (highest
+TPR) whose false-positive rate is at most ``fpr_max``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from conesim.dataset import load_split
+from conesim.stack.perception.cnn import CnnMeta, ConeNet, rgb_to_lab, sidecar_path, to_input
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    iterations: int = 2000
+    batch: int = 64
+    lr: float = 1e-3
+    l1: float = 1e-4
+    fpr_max: float = 0.005
+    threads: int = 1
+    flip: bool = True
+
+
+def rates(p: np.ndarray, y: np.ndarray, threshold: float) -> dict[str, float]:
+    """Accuracy, TPR and FPR of ``p >= threshold`` against labels ``y``."""
+    d = p >= threshold
+    pos, neg = y == 1, y == 0
+    return {
+        "accuracy": float((d == pos).mean()) if len(y) else float("nan"),
+        "tpr": float(d[pos].mean()) if pos.any() else float("nan"),
+        "fpr": float(d[neg].mean()) if neg.any() else float("nan"),
+        "n": int(len(y)),
+        "positives": int(pos.sum()),
+    }
+
+
+def roc_curve(p: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fpr, tpr, thresholds) over every distinct score, thresholds descending."""
+    thr = np.unique(p)[::-1]
+    pos, neg = max(int((y == 1).sum()), 1), max(int((y == 0).sum()), 1)
+    tpr = np.array([((p >= t) & (y == 1)).sum() / pos for t in thr])
+    fpr = np.array([((p >= t) & (y == 0)).sum() / neg for t in thr])
+    return fpr, tpr, thr
+
+
+def operating_threshold(p: np.ndarray, y: np.ndarray, fpr_max: float) -> float:
+    """The threshold with the highest TPR at FPR <= fpr_max (the lowest such threshold)."""
+    fpr, _, thr = roc_curve(p, y)
+    ok = np.flatnonzero(fpr <= fpr_max)
+    return float(thr[ok[-1]]) if ok.size else float(thr[0])
+
+
+def lab_stats(crops: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Per-channel mean and std of the LAB crops (the normalisation in the sidecar)."""
+    lab = rgb_to_lab(crops).reshape(-1, 3).astype(np.float64)
+    return tuple(float(x) for x in lab.mean(0)), tuple(float(x) for x in lab.std(0) + 1e-6)
+
+
+@torch.inference_mode()
+def predict(net: ConeNet, meta: CnnMeta, crops: np.ndarray, chunk: int = 1024) -> np.ndarray:
+    net.eval()
+    out = [
+        torch.sigmoid(net(to_input(crops[i : i + chunk], meta))).double().numpy()
+        for i in range(0, len(crops), chunk)
+    ]
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def train(
+    data_dir: Path, seed: int = 0, config: TrainConfig | None = None, progress=None
+) -> tuple[ConeNet, CnnMeta]:
+    """Trains on ``DIR/train.npz``; the threshold from ``DIR/validation.npz``."""
+    cfg = config or TrainConfig()
+    torch.manual_seed(seed)
+    torch.use_deterministic_algorithms(True)
+    torch.set_num_threads(cfg.threads)
+    tr, _ = load_split(data_dir / "train.npz")
+    va, _ = load_split(data_dir / "validation.npz")
+    mean, std = lab_stats(tr["crops"])
+    meta = CnnMeta(input_px=int(tr["crops"].shape[1]), lab_mean=mean, lab_std=std)
+    x_all = to_input(tr["crops"], meta)
+    y_all = torch.from_numpy(tr["labels"].astype(np.float32))
+    net = ConeNet(meta.input_px, meta.channels)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    gen = torch.Generator().manual_seed(seed)
+    loss_fn = torch.nn.BCEWithLogitsLoss()
+    t0 = time.perf_counter()
+    net.train()
+    for it in range(cfg.iterations):
+        idx = torch.randint(0, len(y_all), (cfg.batch,), generator=gen)
+        xb = x_all[idx]
+        if cfg.flip:
+            flip = torch.rand(cfg.batch, generator=gen) < 0.5
+            xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)
+        loss = loss_fn(net(xb), y_all[idx]) + cfg.l1 * net.l1_penalty()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if progress is not None and (it + 1) % 50 == 0:
+            progress(it + 1, loss.item())
+    train_s = time.perf_counter() - t0
+    p_va = predict(net, meta, va["crops"])
+    thr = operating_threshold(p_va, va["labels"], cfg.fpr_max)
+    p_tr = predict(net, meta, tr["crops"])
+    metrics = {
+        "train": rates(p_tr, tr["labels"], thr),
+        "validation": rates(p_va, va["labels"], thr),
+    }
+    test_path = data_dir / "test.npz"
+    if test_path.is_file():
+        te, _ = load_split(test_path)
+        metrics["test"] = rates(predict(net, meta, te["crops"]), te["labels"], thr)
+    meta = CnnMeta(
+        input_px=meta.input_px,
+        channels=meta.channels,
+        lab_mean=mean,
+        lab_std=std,
+        threshold=thr,
+        training={
+            "seed": seed,
+            **asdict(cfg),
+            "train_seconds": round(train_s, 2),
+            "metrics": metrics,
+            "parameters": int(sum(p.numel() for p in net.parameters())),
+        },
+    )
+    return net, meta
+
+
+def save(net: ConeNet, meta: CnnMeta, out: Path) -> None:
+    """Writes the state_dict and the JSON sidecar next to it."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(net.state_dict(), out)
+    meta.write(sidecar_path(out))

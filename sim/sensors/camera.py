@@ -1,0 +1,389 @@
+"""A Logitech C920-like colour camera: offscreen MuJoCo rendering and direct crops.
+
+The eRod's ``front_camera`` sits at the ``camera`` site, 0.12 m directly below the LiDAR
+(translation only, as in the thesis). MuJoCo's ``fovy`` (43.3 deg) and a square-pixel
+image give ``fx = fy = (H / 2) / tan(fovy / 2)``; at 1920 x 1080 the horizontal field of
+view is ``2 atan(16/9 tan 21.65 deg) = 70.42 deg``, the C920's. Pixel coordinates follow
+OpenCV: pixel ``(u, v)`` is centred at integer ``u, v``, so the principal point of the
+centred MuJoCo frustum is ``((W - 1) / 2, (H - 1) / 2)``.
+
+MuJoCo's camera convention (looks along -z, +y up) is quarantined here: everything that
+leaves this module is the optical frame (x right, y down, z forward) or REP-103.
+
+Direct crop rendering: a window ``[u0, u1) x [v0, v1)`` of the full image is rendered by
+an off-axis frustum. After ``update_scene`` both ``scene.camera[0]`` and ``[1]`` get, at
+the near plane ``n`` (MuJoCo: left/right = ``frustum_center -/+ frustum_width``,
+``frustum_bottom``/``frustum_top`` at the near plane, y up):
+``left = n (u0 - W/2) / fx``, ``right = n (u1 - W/2) / fx``,
+``top = n (H/2 - v0) / fy``, ``bottom = n (H/2 - v1) / fy``.
+A window is rendered in a square renderer of the next bucket size (32, 64, ... 512 px),
+centred on the window, and the window is cut out of it, so a handful of renderers (one
+per size, created on first use, reused) serve any window. Larger windows are cut out of
+a full frame. The result matches the full frame's crop (tested).
+
+Exposure and noise: an auto-exposure-like gain brings the mean grey of a small metering
+render of the whole field of view to ``exposure_target`` (clipped to ``gain_min``..
+``gain_max``, updated at most once per frame period, smoothed with ``exposure_smoothing``);
+full frames and crops use the same gain. Image noise is Gaussian (``noise_std`` grey
+levels) drawn once from the camera's rng into a noise pool; each image takes a window
+of the pool at a random offset (cheap: two saturating ``cv2`` adds on 1080p).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import mujoco
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import CameraFrame
+from sim.world import WORLD_GEOMGROUP, World
+
+CAMERA_NAME = "front_camera"
+_BUCKETS_PX = (32, 64, 128, 256, 512)
+_METER_SIZE_PX = (64, 36)  # metering render (w, h)
+_NOISE_POOL_EXTRA = 4099
+_HIDDEN_GROUP = 5  # culled geoms are moved here for the duration of one update_scene
+
+
+class CameraConfig(BaseModel):
+    """The camera's parameters (scenario table ``[sensors.camera]``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    width_px: int = Field(1920, ge=16, le=3840)
+    height_px: int = Field(1080, ge=16, le=2160)
+    rate_hz: float = Field(30.0, gt=0.0, le=120.0)
+    auto_exposure: bool = True
+    exposure_target: float = Field(0.45, gt=0.0, lt=1.0, description="mean grey, 0-1")
+    exposure_smoothing: float = Field(0.5, ge=0.0, lt=1.0, description="0 = no memory")
+    gain_min: float = Field(0.5, gt=0.0, le=1.0)
+    gain_max: float = Field(2.5, ge=1.0, le=8.0)
+    noise_std: float = Field(2.0, ge=0.0, le=30.0, description="grey levels")
+    direct_crops: bool = True
+    antialias_samples: int = Field(0, ge=0, le=8, description="MSAA samples (0 = off)")
+
+
+@dataclass(frozen=True)
+class ConeBoxes:
+    """Ground truth for a frame: the projected box of every visible cone.
+
+    Attributes:
+        cone_index: (N,) int index of the cone in the world.
+        boxes_px: (N, 4) int ``u0, v0, u1, v1`` (u1, v1 exclusive), clipped to the image.
+        range_m: (N,) distance from the camera to the cone's base centre.
+    """
+
+    cone_index: np.ndarray
+    boxes_px: np.ndarray
+    range_m: np.ndarray
+
+
+def intrinsics(width_px: int, height_px: int, fovy_rad: float) -> np.ndarray:
+    """K of MuJoCo's centred frustum with square pixels (OpenCV pixel centres)."""
+    f = 0.5 * height_px / math.tan(0.5 * fovy_rad)
+    return np.array([[f, 0.0, (width_px - 1) / 2.0], [0.0, f, (height_px - 1) / 2.0], [0, 0, 1]])
+
+
+def _local_pose(m: mujoco.MjModel, pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    T[:3, :3] = mat.reshape(3, 3)
+    T[:3, 3] = pos
+    return T
+
+
+# MuJoCo camera axes (x right, y up, -z forward) -> optical (x right, y down, z forward)
+_MJ_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
+
+
+class Camera:
+    """The front camera. Implements :class:`conesim.msgs.ImageSource`.
+
+    Args:
+        world: the compiled world.
+        config: camera parameters.
+        rng: this sensor's random stream (exposure is deterministic, noise is not).
+    """
+
+    def __init__(self, world: World, config: CameraConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self._world = world
+        self._rng = rng
+        m = world.model
+        self._cam_id = m.camera(CAMERA_NAME).id
+        self.width_px, self.height_px = config.width_px, config.height_px
+        self.fovy_rad = math.radians(float(m.cam_fovy[self._cam_id]))
+        self.K = intrinsics(self.width_px, self.height_px, self.fovy_rad)
+        body = m.cam_bodyid[self._cam_id]
+        if m.site_bodyid[world.lidar_site_id] != body:
+            raise ValueError("camera: front_camera and the lidar site must share a body")
+        T_body_cam = _local_pose(m, m.cam_pos[self._cam_id], m.cam_quat[self._cam_id])
+        T_body_cam[:3, :3] = T_body_cam[:3, :3] @ _MJ_FROM_OPTICAL
+        T_body_lidar = _local_pose(
+            m, m.site_pos[world.lidar_site_id], m.site_quat[world.lidar_site_id]
+        )
+        #: 4x4, ``lidar`` -> camera optical frame
+        self.T_cam_from_lidar = np.linalg.inv(T_body_cam) @ T_body_lidar
+        self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
+        self._vopt = mujoco.MjvOption()
+        self._vopt.geomgroup[_HIDDEN_GROUP] = 0
+        # Plane geoms (rbound 0, infinite) are never culled.
+        visible = np.isin(m.geom_group, np.flatnonzero(self._vopt.geomgroup))
+        self._cullable = np.flatnonzero(visible & (m.geom_rbound > 0)).astype(np.int64)
+        self._cull = not bool(np.any(m.light_castshadow))
+        m.vis.quality.offsamples = config.antialias_samples
+        self._gain = 1.0
+        self._meter_time = -math.inf
+        self._metered = False
+        self._noise_pos: np.ndarray | None = None
+        self._noise_neg: np.ndarray | None = None
+        self._full_cache: tuple[float, np.ndarray] | None = None
+        self._lut = np.arange(256, dtype=np.uint8)
+
+    # -- renderers ----------------------------------------------------------------------
+    def _renderer(self, width: int, height: int) -> mujoco.Renderer:
+        key = (width, height)
+        r = self._renderers.get(key)
+        if r is None:
+            g = self._world.model.vis.global_
+            old = (g.offwidth, g.offheight)
+            # Each context allocates an offscreen buffer of offwidth x offheight: size it
+            # to this renderer only.
+            g.offwidth, g.offheight = width, height
+            try:
+                r = mujoco.Renderer(self._world.model, height, width)
+            finally:
+                g.offwidth, g.offheight = old
+            self._renderers[key] = r
+        return r
+
+    def _scene(self, width: int, height: int, window: tuple[int, int, int, int]) -> mujoco.Renderer:
+        """The renderer of this size with its scene updated to now, holding only the
+        geoms whose bounding spheres touch the window's frustum (llvmpipe pays ~60 us per
+        drawn geom; MuJoCo does no frustum culling). Culling is off when a light casts
+        shadows (an object out of view can shadow the view)."""
+        r = self._renderer(width, height)
+        m = self._world.model
+        if self._cull:
+            hidden = self._outside(window)
+            saved = m.geom_group[hidden].copy()
+            m.geom_group[hidden] = _HIDDEN_GROUP
+            try:
+                r.update_scene(self._world.data, camera=self._cam_id, scene_option=self._vopt)
+            finally:
+                m.geom_group[hidden] = saved
+        else:
+            r.update_scene(self._world.data, camera=self._cam_id, scene_option=self._vopt)
+        return r
+
+    def _outside(self, window: tuple[int, int, int, int]) -> np.ndarray:
+        """Ids of visible geoms whose bounding sphere lies outside the window's frustum."""
+        d = self._world.data
+        u0, v0, u1, v1 = window
+        fx, fy = self.K[0, 0], self.K[1, 1]
+        W2, H2 = self.width_px / 2.0, self.height_px / 2.0
+        tl, tr, tt, tb = (u0 - W2) / fx, (u1 - W2) / fx, (v0 - H2) / fy, (v1 - H2) / fy
+        # inward normals of the four side planes (optical frame, through the origin)
+        normals = np.array([[1.0, 0.0, -tl], [-1.0, 0.0, tr], [0.0, 1.0, -tt], [0.0, -1.0, tb]])
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        T = self.T_world_from_cam()
+        g = self._cullable
+        p = (d.geom_xpos[g] - T[:3, 3]) @ T[:3, :3]
+        r = self._world.model.geom_rbound[g][:, None]
+        out = ((p @ normals.T) < -r).any(axis=1) | (p[:, 2] < -r[:, 0])
+        return g[out]
+
+    def _render_window(self, u0: int, v0: int, u1: int, v1: int) -> np.ndarray:
+        """Raw RGB of the window ``[u0, u1) x [v0, v1)`` of the full image (may extend
+        past the image border), rendered directly with an off-axis frustum."""
+        w, h = u1 - u0, v1 - v0
+        r = self._scene(w, h, (u0, v0, u1, v1))
+        fx, fy = self.K[0, 0], self.K[1, 1]
+        W2, H2 = self.width_px / 2.0, self.height_px / 2.0
+        for cam in (r.scene.camera[0], r.scene.camera[1]):
+            n = cam.frustum_near
+            left, right = n * (u0 - W2) / fx, n * (u1 - W2) / fx
+            cam.frustum_center = 0.5 * (left + right)
+            cam.frustum_width = 0.5 * (right - left)
+            cam.frustum_top = n * (H2 - v0) / fy
+            cam.frustum_bottom = n * (H2 - v1) / fy
+            cam.orthographic = 0
+        return r.render()
+
+    def _render_full_raw(self) -> np.ndarray:
+        now = float(self._world.data.time)
+        if self._full_cache is not None and self._full_cache[0] == now:
+            return self._full_cache[1]
+        full = (0, 0, self.width_px, self.height_px)
+        rgb = self._scene(self.width_px, self.height_px, full).render()
+        self._full_cache = (now, rgb)
+        return rgb
+
+    # -- exposure and noise -------------------------------------------------------------
+    def _update_exposure(self) -> None:
+        cfg = self.config
+        now = float(self._world.data.time)
+        if not cfg.auto_exposure or now - self._meter_time < 1.0 / cfg.rate_hz - 1e-9:
+            return
+        self._meter_time = now
+        mw, mh = _METER_SIZE_PX
+        r = self._scene(mw, mh, (0, 0, self.width_px, self.height_px))
+        mean = float(r.render().mean()) / 255.0
+        target = float(np.clip(cfg.exposure_target / max(mean, 1e-3), cfg.gain_min, cfg.gain_max))
+        a = cfg.exposure_smoothing if self._metered else 0.0
+        self._metered = True
+        self._gain = a * self._gain + (1.0 - a) * target
+        self._lut = np.clip(np.rint(np.arange(256) * self._gain), 0, 255).astype(np.uint8)
+
+    @property
+    def gain(self) -> float:
+        """The current exposure gain."""
+        return self._gain
+
+    def _noise(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        size = int(np.prod(shape))
+        if self._noise_pos is None or len(self._noise_pos) < size + _NOISE_POOL_EXTRA:
+            total = self.width_px * self.height_px * 3 + _NOISE_POOL_EXTRA
+            z = np.rint(self.config.noise_std * self._rng.standard_normal(total, np.float32))
+            z = np.clip(z, -255, 255).astype(np.int16)
+            self._noise_pos = np.maximum(z, 0).astype(np.uint8)
+            self._noise_neg = np.maximum(-z, 0).astype(np.uint8)
+        off = int(self._rng.integers(0, _NOISE_POOL_EXTRA))
+        assert self._noise_neg is not None
+        return (
+            self._noise_pos[off : off + size].reshape(shape),
+            self._noise_neg[off : off + size].reshape(shape),
+        )
+
+    def _finish(self, raw: np.ndarray) -> np.ndarray:
+        """Exposure gain and noise on a raw render (returns a new array)."""
+        img = cv2.LUT(np.ascontiguousarray(raw), self._lut)
+        if self.config.noise_std > 0.0:
+            pos, neg = self._noise(img.shape)
+            cv2.add(img, pos, dst=img)
+            cv2.subtract(img, neg, dst=img)
+        return img
+
+    def _frame(self, rgb: np.ndarray, window: tuple[int, int, int, int]) -> CameraFrame:
+        return CameraFrame(
+            rgb=rgb,
+            K=self.K.copy(),
+            T_cam_from_lidar=self.T_cam_from_lidar.copy(),
+            t_s=float(self._world.data.time),
+            width_px=self.width_px,
+            height_px=self.height_px,
+            window_px=window,
+        )
+
+    # -- the sensor ---------------------------------------------------------------------
+    def render(self) -> CameraFrame:
+        """The full frame now."""
+        self._update_exposure()
+        rgb = self._finish(self._render_full_raw())
+        return self._frame(rgb, (0, 0, self.width_px, self.height_px))
+
+    def clip_box(self, box_px: np.ndarray) -> tuple[int, int, int, int]:
+        """A box ``u0, v0, u1, v1`` clipped to the image (may be empty)."""
+        u0, v0, u1, v1 = (int(x) for x in box_px)
+        u0, u1 = max(u0, 0), min(u1, self.width_px)
+        v0, v1 = max(v0, 0), min(v1, self.height_px)
+        return u0, v0, max(u1, u0), max(v1, v0)
+
+    def render_window_raw(self, box_px: np.ndarray) -> np.ndarray:
+        """RGB of one clipped window before exposure and noise (tests, benchmarks)."""
+        u0, v0, u1, v1 = self.clip_box(box_px)
+        w, h = u1 - u0, v1 - v0
+        if w == 0 or h == 0:
+            return np.zeros((h, w, 3), dtype=np.uint8)
+        side = max(w, h)
+        bucket = next((b for b in _BUCKETS_PX if b >= side), None)
+        if bucket is None or not self.config.direct_crops:
+            return self._render_full_raw()[v0:v1, u0:u1].copy()
+        eu0, ev0 = u0 - (bucket - w) // 2, v0 - (bucket - h) // 2
+        big = self._render_window(eu0, ev0, eu0 + bucket, ev0 + bucket)
+        return big[v0 - ev0 : v1 - ev0, u0 - eu0 : u1 - eu0].copy()
+
+    def windows(self, boxes_px: np.ndarray) -> list[CameraFrame]:
+        """Images of the windows ``boxes_px`` (N, 4) int ``u0, v0, u1, v1`` (u1, v1
+        exclusive), clipped to the image, at the current time."""
+        self._update_exposure()
+        out = []
+        for box in np.asarray(boxes_px, dtype=np.int64).reshape(-1, 4):
+            raw = self.render_window_raw(box)
+            rgb = self._finish(raw) if raw.size else raw
+            out.append(self._frame(rgb, self.clip_box(box)))
+        return out
+
+    # -- ground truth -------------------------------------------------------------------
+    def T_world_from_cam(self) -> np.ndarray:
+        """4x4 pose of the optical frame in the world (from the last kinematics)."""
+        d = self._world.data
+        T = np.eye(4)
+        T[:3, :3] = d.cam_xmat[self._cam_id].reshape(3, 3) @ _MJ_FROM_OPTICAL
+        T[:3, 3] = d.cam_xpos[self._cam_id]
+        return T
+
+    def project_world(self, xyz_world_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (N, 2) and depth (N,) of world points."""
+        T = np.linalg.inv(self.T_world_from_cam())
+        p = np.asarray(xyz_world_m, dtype=np.float64).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
+        z = p[:, 2]
+        uv = (p @ self.K.T)[:, :2] / np.where(np.abs(z) > 1e-9, z, 1e-9)[:, None]
+        return uv, z
+
+    def cone_boxes(self) -> ConeBoxes:
+        """Projected boxes of the cones visible now (in front, in the image, and not
+        occluded: a ray from the camera to the cone's body at mid-height hits it)."""
+        w, m, d = self._world, self._world.model, self._world.data
+        idx, boxes, ranges = [], [], []
+        origin = d.cam_xpos[self._cam_id].copy()
+        geomid = np.zeros(1, dtype=np.int32)
+        for i, b in enumerate(w.cone_body_ids):
+            corners = _body_box_corners(m, d, b)
+            uv, z = self.project_world(corners)
+            if (z <= 0.05).any():
+                continue
+            box = self.clip_box(
+                np.array([uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max() + 1, uv[:, 1].max() + 1])
+            )
+            if box[2] <= box[0] or box[3] <= box[1]:
+                continue
+            target = corners.mean(axis=0)
+            mujoco.mj_ray(
+                m, d, origin, target - origin, WORLD_GEOMGROUP, 1, w.chassis_body_id, geomid
+            )
+            if geomid[0] < 0 or w.geom_cone_index[geomid[0]] != i:
+                continue
+            idx.append(i)
+            boxes.append(box)
+            ranges.append(float(np.linalg.norm(d.xpos[b] - origin)))
+        return ConeBoxes(
+            cone_index=np.array(idx, dtype=np.int64),
+            boxes_px=np.array(boxes, dtype=np.int64).reshape(-1, 4),
+            range_m=np.array(ranges),
+        )
+
+    def close(self) -> None:
+        """Frees the renderers (GL contexts)."""
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+        self._full_cache = None
+
+
+def _body_box_corners(m: mujoco.MjModel, d: mujoco.MjData, body: int) -> np.ndarray:
+    """(8 * ngeom, 3) world corners of the oriented bounding boxes of a body's geoms."""
+    geoms = np.flatnonzero(m.geom_bodyid == body)
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    out = []
+    for g in geoms:
+        aabb = m.geom_aabb[g]
+        local = aabb[:3] + signs * aabb[3:]
+        R = d.geom_xmat[g].reshape(3, 3)
+        out.append(local @ R.T + d.geom_xpos[g])
+    return np.concatenate(out)

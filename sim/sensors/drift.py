@@ -1,0 +1,231 @@
+"""Drift-injected pose sources: a ROVIO-like VIO stand-in and a standalone GNSS receiver.
+
+Both need the truth to make their output, so they are sensors in ``sim``; the stack only
+sees their messages (:class:`~conesim.msgs.PoseMeasurement`, :class:`~conesim.msgs.GnssFix`).
+
+VIO (:class:`VioDriftModel`, :class:`VioDrift`)
+    Smooth, locally accurate, globally drifting. Every sample period ``T`` the true
+    motion increment of ``base`` (``dp`` in the previous ``base`` frame, ``dyaw``) is
+    re-integrated in the VIO's own frame (= ``map``, aligned at the start) with
+
+    - a yaw-rate bias ``b``: drawn once, ``N(0, yaw_bias_std_radps)`` (what is left of the
+      gyro bias after the filter's initialisation), then a random walk
+      ``b += yaw_bias_walk_radps_per_sqrt_s * sqrt(T) * N(0, 1)``;
+    - yaw angle noise ``yaw_noise_rad_per_sqrt_s * sqrt(T) * N(0, 1)`` (angle random walk);
+    - a scale error ``s``, drawn once, ``N(0, scale_std)`` (monocular VIO on a car: scale
+      is weakly observable at constant speed);
+    - a position random walk ``position_walk_m_per_sqrt_m * sqrt(|dp|) * N(0, I2)``.
+
+    ``yaw_est += dyaw + b T + noise``; ``p_est += R(yaw_est) (1 + s) dp + walk``. Yaw error
+    hence grows as ``b0 t`` (+ ``sigma_w t^{3/2} / sqrt(3)`` from the walk), and the
+    position error it causes as ``v b0 t^2 / 2``; the scale error adds ``s d`` along track.
+    Defaults and where they come from: see :class:`VioDriftConfig`.
+
+GNSS (:class:`GnssModel`, :class:`GnssReceiver`)
+    A standalone (no RTK, no SBAS) receiver at ``rate_hz``: the true position of ``base``
+    (lever arm assumed compensated) plus a first-order Gauss-Markov error per axis
+    (stationary std ``correlated_std_m``, correlation time ``correlation_time_s``, started
+    from its stationary distribution) plus white noise ``white_std_m``. The fix reports
+    ``std_m = sqrt(correlated_std_m^2 + white_std_m^2)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import GnssFix, Pose2D, PoseMeasurement, wrap_angle
+from sim.sensors.delay import DelayLine, period_ticks
+from sim.world import World
+
+
+class VioDriftConfig(BaseModel):
+    """The ``[vio]`` table: ROVIO-like visual-inertial odometry drift.
+
+    Defaults, for a monocular camera + MEMS IMU (the ARC car's ROVIO set-up) on a car:
+
+    - ``yaw_bias_std_radps`` 0.003 rad/s (0.17 deg/s): the residual gyro z bias the filter
+      starts with. A MEMS gyro's turn-on bias is 0.1-1 deg/s (ADIS16448 datasheet:
+      +-0.5 deg/s initial bias error); VIO estimates it online, but on a car yaw is
+      excited little, so a residual of ~0.2 deg/s over the first seconds is typical.
+    - ``yaw_bias_walk_radps_per_sqrt_s`` 2e-5 and ``yaw_noise_rad_per_sqrt_s`` 1.7e-4: the
+      ADIS16448's gyro random walk and noise density as used by ROVIO/Kalibr on the EuRoC
+      VI-Sensor (``gyroscope_random_walk: 1.9393e-05``, ``gyroscope_noise_density:
+      1.6968e-04``).
+    - ``scale_std`` 0.02: monocular VIO scale error of a few % on ground vehicles, where
+      constant-speed planar motion leaves scale weakly observable (Wu et al., "VINS on
+      Wheels", ICRA 2017).
+    - ``position_walk_m_per_sqrt_m`` 0.02: 0.1 m after 25 m, the translation drift of
+      ROVIO on EuRoC's ~1 % of distance (Delmerico & Scaramuzza, "A Benchmark Comparison
+      of Monocular Visual-Inertial Odometry Algorithms for Flying Robots", ICRA 2018).
+
+    Together they give about 1-2 % of the distance travelled over the first 25 m at
+    3 m/s (measured in ``tests/estimation/test_drift.py``). The failure scenarios set
+    their own, larger values and say why (see the README).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    rate_hz: float = Field(50.0, gt=0.0, le=500.0)
+    latency_s: float = Field(0.0, ge=0.0, le=0.5)
+    yaw_bias_std_radps: float = Field(0.003, ge=0.0, le=0.2)
+    yaw_bias_walk_radps_per_sqrt_s: float = Field(2e-5, ge=0.0, le=0.1)
+    yaw_noise_rad_per_sqrt_s: float = Field(1.7e-4, ge=0.0, le=0.1)
+    scale_std: float = Field(0.02, ge=0.0, le=0.5)
+    position_walk_m_per_sqrt_m: float = Field(0.02, ge=0.0, le=1.0)
+
+
+class VioDriftModel:
+    """The VIO drift model on true increments (no MuJoCo: testable on its own).
+
+    Args:
+        config: drift parameters.
+        rng: this component's random stream.
+    """
+
+    def __init__(self, config: VioDriftConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self._rng = rng
+        # Per-run draws first, so the per-step draws never shift them.
+        self.yaw_bias_radps = float(rng.normal(0.0, config.yaw_bias_std_radps))
+        self.scale = float(rng.normal(0.0, config.scale_std))
+        self._est = np.zeros(3)  # x_m, y_m, yaw_rad in the VIO frame (= map)
+
+    def step(self, dp_base_m: np.ndarray, dyaw_rad: float, dt_s: float) -> np.ndarray:
+        """Integrates one true increment; returns the estimate ``[x_m, y_m, yaw_rad]``.
+
+        Args:
+            dp_base_m: (2,) true translation of ``base`` over the step, in the ``base``
+                frame at the start of the step (m).
+            dyaw_rad: true heading change over the step (rad).
+            dt_s: step length (s).
+        """
+        c, r, e = self.config, self._rng, self._est
+        self.yaw_bias_radps += c.yaw_bias_walk_radps_per_sqrt_s * math.sqrt(dt_s) * r.normal()
+        cy, sy = math.cos(e[2]), math.sin(e[2])
+        dx, dy = (1.0 + self.scale) * float(dp_base_m[0]), (1.0 + self.scale) * float(dp_base_m[1])
+        walk = c.position_walk_m_per_sqrt_m * math.sqrt(math.hypot(dx, dy)) * r.normal(size=2)
+        e[0] += cy * dx - sy * dy + walk[0]
+        e[1] += sy * dx + cy * dy + walk[1]
+        yaw_noise = c.yaw_noise_rad_per_sqrt_s * math.sqrt(dt_s) * r.normal()
+        e[2] = float(wrap_angle(e[2] + dyaw_rad + self.yaw_bias_radps * dt_s + yaw_noise))
+        return e.copy()
+
+
+class VioDrift:
+    """The VIO stand-in on a world: samples the true pose at ``rate_hz`` and publishes
+    the drifted pose as a :class:`PoseMeasurement` after ``latency_s``.
+
+    Args:
+        world: the compiled world.
+        config: the ``[vio]`` table.
+        rng: this component's random stream.
+    """
+
+    def __init__(self, world: World, config: VioDriftConfig, rng: np.random.Generator) -> None:
+        self._world = world
+        self.config = config
+        self._dt_s = float(world.model.opt.timestep)
+        self.period_ticks = period_ticks(config.rate_hz, self._dt_s, "vio.rate_hz")
+        self.model = VioDriftModel(config, rng)
+        self._last_true = world.vehicle_pose()
+        self._line: DelayLine[PoseMeasurement] = DelayLine(config.latency_s)
+
+    def on_tick(self) -> None:
+        """Samples if a sample is due at this physics step."""
+        t = float(self._world.data.time)
+        if round(t / self._dt_s) % self.period_ticks == 0:
+            self._line.push(t, self.sample())
+
+    def sample(self) -> PoseMeasurement:
+        """Integrates the true motion since the last sample; the drifted pose now."""
+        true = self._world.vehicle_pose()
+        prev = self._last_true
+        dp_base = prev.transform_to_base(np.array([[true.x_m, true.y_m]]))[0]
+        dyaw = float(wrap_angle(true.yaw_rad - prev.yaw_rad))
+        est = self.model.step(dp_base, dyaw, true.t_s - prev.t_s)
+        self._last_true = true
+        pose = Pose2D(float(est[0]), float(est[1]), float(est[2]), true.t_s)
+        return PoseMeasurement(pose=pose, t_s=true.t_s)
+
+    def due(self, now_s: float) -> list[PoseMeasurement]:
+        """The messages published by ``now_s``, oldest first."""
+        return self._line.due(now_s)
+
+
+class GnssConfig(BaseModel):
+    """The ``[gnss]`` table: a standalone single-frequency receiver.
+
+    Defaults: u-blox NEO-M8 class receiver, 2.5 m CEP horizontal (datasheet), i.e. about
+    2.1 m per-axis std (CEP = 1.1774 sigma); most of it slowly varying (atmosphere,
+    ephemeris, multipath: correlation times of tens of seconds to minutes), hence a
+    Gauss-Markov error of 1.5 m per axis with 60 s correlation time plus 0.3 m white
+    noise; 5 Hz output (M8: up to 10 Hz), 50 ms latency.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    rate_hz: float = Field(5.0, gt=0.0, le=100.0)
+    latency_s: float = Field(0.05, ge=0.0, le=1.0)
+    correlated_std_m: float = Field(1.5, ge=0.0, le=50.0)
+    correlation_time_s: float = Field(60.0, gt=0.0, le=3600.0)
+    white_std_m: float = Field(0.3, ge=0.0, le=50.0)
+
+
+class GnssModel:
+    """The GNSS error process on its own (no MuJoCo).
+
+    Args:
+        config: error parameters.
+        period_s: time between fixes.
+        rng: this component's random stream.
+    """
+
+    def __init__(self, config: GnssConfig, period_s: float, rng: np.random.Generator) -> None:
+        self.config = config
+        self._rng = rng
+        self._phi = math.exp(-period_s / config.correlation_time_s)
+        self._drive = config.correlated_std_m * math.sqrt(1.0 - self._phi**2)
+        self.bias_m = config.correlated_std_m * rng.normal(size=2)  # stationary start
+        self.std_m = math.hypot(config.correlated_std_m, config.white_std_m)
+
+    def error(self) -> np.ndarray:
+        """The (2,) error of the next fix (m): advances the Gauss-Markov state one period."""
+        self.bias_m = self._phi * self.bias_m + self._drive * self._rng.normal(size=2)
+        return self.bias_m + self.config.white_std_m * self._rng.normal(size=2)
+
+
+class GnssReceiver:
+    """Position fixes of ``base`` in ``map`` at ``rate_hz``, published after ``latency_s``.
+
+    Args:
+        world: the compiled world.
+        config: the ``[gnss]`` table.
+        rng: this component's random stream.
+    """
+
+    def __init__(self, world: World, config: GnssConfig, rng: np.random.Generator) -> None:
+        self._world = world
+        self.config = config
+        self._dt_s = float(world.model.opt.timestep)
+        self.period_ticks = period_ticks(config.rate_hz, self._dt_s, "gnss.rate_hz")
+        self.model = GnssModel(config, self.period_ticks * self._dt_s, rng)
+        self._line: DelayLine[GnssFix] = DelayLine(config.latency_s)
+
+    def on_tick(self) -> None:
+        """Takes a fix if one is due at this physics step."""
+        t = float(self._world.data.time)
+        if round(t / self._dt_s) % self.period_ticks == 0:
+            self._line.push(t, self.sample())
+
+    def sample(self) -> GnssFix:
+        """A fix now."""
+        true = self._world.vehicle_pose()
+        e = self.model.error()
+        return GnssFix(true.x_m + e[0], true.y_m + e[1], self.model.std_m, true.t_s)
+
+    def due(self, now_s: float) -> list[GnssFix]:
+        """The messages published by ``now_s``, oldest first."""
+        return self._line.due(now_s)

@@ -1,0 +1,115 @@
+"""The camera: intrinsics, projection against a rendered cone, direct crops, determinism."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sim.sensors.camera import Camera, CameraConfig, intrinsics
+from sim.world import Placement, build_world
+
+CONE_XY_M = (9.0, 0.8)
+SMALL = CameraConfig(width_px=640, height_px=360, auto_exposure=False, noise_std=0.0)
+
+
+@pytest.fixture(scope="module")
+def cone_camera():
+    world = build_world([Placement("thesis_cone", *CONE_XY_M)], [])
+    cam = Camera(world, SMALL, np.random.default_rng(0))
+    yield world, cam
+    cam.close()
+
+
+def test_intrinsics_c920_fov():
+    # fy = 540 / tan(43.3 / 2 deg) = 540 / 0.39693 = 1360.4 px; fx = fy;
+    # horizontal FOV = 2 atan(960 / 1360.4) = 70.42 deg (the C920's)
+    K = intrinsics(1920, 1080, math.radians(43.3))
+    assert K[1, 1] == pytest.approx(1360.4, abs=0.1)
+    assert K[0, 0] == K[1, 1]
+    assert math.degrees(2 * math.atan(960 / K[0, 0])) == pytest.approx(70.42, abs=0.01)
+    assert (K[0, 2], K[1, 2]) == (959.5, 539.5)
+
+
+def test_camera_below_lidar_translation_only(cone_camera):
+    _, cam = cone_camera
+    T = cam.T_cam_from_lidar
+    # lidar x forward -> optical z; lidar y left -> optical -x; lidar z up -> optical -y;
+    # the LiDAR is 0.12 m above the camera: its origin is at optical y = -0.12
+    np.testing.assert_allclose(T[:3, :3], [[0, -1, 0], [0, 0, -1], [1, 0, 0]], atol=1e-12)
+    np.testing.assert_allclose(T[:3, 3], [0.0, -0.12, 0.0], atol=1e-12)
+
+
+def _project(cam: Camera, world, xyz_world: np.ndarray) -> np.ndarray:
+    """World point -> pixel through the stack's path: lidar frame, T_cam_from_lidar, K."""
+    lidar_pos = world.data.site_xpos[world.lidar_site_id]
+    R = world.data.site_xmat[world.lidar_site_id].reshape(3, 3)
+    p_lidar = R.T @ (xyz_world - lidar_pos)
+    p_cam = cam.T_cam_from_lidar[:3, :3] @ p_lidar + cam.T_cam_from_lidar[:3, 3]
+    uvw = cam.K @ p_cam
+    return uvw[:2] / uvw[2]
+
+
+def _orange(rgb: np.ndarray) -> np.ndarray:
+    r, g, b = (rgb[..., i].astype(int) for i in range(3))
+    return (r > 120) & (g < 0.6 * r) & (b < 0.35 * r)
+
+
+def test_cone_projects_where_K_says(cone_camera):
+    world, cam = cone_camera
+    frame = cam.render()
+    assert frame.rgb.shape == (360, 640, 3) and frame.window_px == (0, 0, 640, 360)
+    x, y = CONE_XY_M
+    u_mid, v_mid = _project(cam, world, np.array([x, y, 0.11]))  # orange band 0.02-0.20
+    _, v_top = _project(cam, world, np.array([x, y, 0.50]))  # tip of the 0.5 m cone
+    mask = _orange(frame.rgb)
+    cols = np.flatnonzero(mask[round(v_mid)])
+    assert len(cols) >= 5
+    # the band's centre column is the axis (the band is symmetric about it)
+    assert abs(0.5 * (cols.min() + cols.max()) - u_mid) < 2.0
+    rows = np.flatnonzero(mask.any(axis=1))
+    assert abs(rows.min() - v_top) < 2.0
+    boxes = cam.cone_boxes()
+    assert boxes.cone_index.tolist() == [0]
+    u0, v0, u1, v1 = boxes.boxes_px[0]
+    assert u0 <= u_mid <= u1 and v0 <= v_top + 1 and v1 >= v_mid
+
+
+def test_direct_crop_matches_full_frame(cone_camera):
+    world, cam = cone_camera
+    full = cam.render().rgb.astype(int)
+    u, v = (round(c) for c in _project(cam, world, np.array([*CONE_XY_M, 0.25])))
+    boxes = np.array(
+        [
+            [u - 20, v - 30, u + 20, v + 30],  # the cone, 40 x 60 -> 64 px bucket
+            [u - 5, v - 5, u + 95, v + 45],  # 100 x 50 -> 128 px bucket
+            [600, 330, 700, 400],  # clipped at the image corner -> 40 x 30
+            [-10, 100, 20, 140],  # clipped at the left edge
+        ]
+    )
+    frames = cam.windows(boxes)
+    for box, f in zip(boxes, frames, strict=True):
+        u0, v0, u1, v1 = f.window_px
+        assert (u0, v0) == (max(box[0], 0), max(box[1], 0))
+        ref = full[v0:v1, u0:u1]
+        assert f.rgb.shape == ref.shape
+        diff = np.abs(f.rgb.astype(int) - ref)
+        assert diff.mean() < 2.0, (box, diff.mean())
+        assert np.percentile(diff, 99) <= 12, (box, np.percentile(diff, 99))
+
+
+def test_deterministic_per_seed_and_noise():
+    world = build_world([Placement("thesis_cone", *CONE_XY_M)], [])
+    cfg = CameraConfig(width_px=320, height_px=180, noise_std=3.0)
+    a, b, c = (Camera(world, cfg, np.random.default_rng(s)) for s in (5, 5, 6))
+    try:
+        fa, fb, fc = a.render().rgb, b.render().rgb, c.render().rgb
+        np.testing.assert_array_equal(fa, fb)
+        d = fa.astype(int) - fc.astype(int)
+        # two noise draws of sigma 3 differ by sigma 3 * sqrt(2) = 4.2 grey levels
+        assert 3.0 < d.std() < 5.5
+        assert a.gain == b.gain and 0.5 <= a.gain <= 2.5
+    finally:
+        for cam in (a, b, c):
+            cam.close()

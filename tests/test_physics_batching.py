@@ -1,0 +1,46 @@
+"""Batched physics (``Actuation.plan`` + ``mj_step(nstep=k)``) equals tick-by-tick."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conesim.loop import ClosedLoop
+from conesim.msgs import VehicleCommand
+from conesim.scenario import load_scenario
+from sim.vehicle import Actuation
+
+
+def test_batched_physics_equals_tick_by_tick_bit_for_bit() -> None:
+    scenario, path = load_scenario("slalom_2")
+    batched = ClosedLoop(scenario, path, seed=1, control_rate_hz=20.0)
+    ticked = ClosedLoop(scenario, path, seed=1, control_rate_hz=20.0)
+    ticked.tick_hooks.append(lambda: None)  # a hook forces the tick-by-tick path
+    for _ in range(80):  # 4 s: accelerating, steering into the first cone's bend
+        batched.control_step()
+        ticked.control_step()
+    assert batched.tick == ticked.tick == 80 * 25
+    for name in ("qpos", "qvel", "ctrl", "act"):
+        a, b = getattr(batched.world.data, name), getattr(ticked.world.data, name)
+        assert np.array_equal(a, b), name
+    assert batched.actuation.steer_rad == ticked.actuation.steer_rad != 0.0
+
+
+def test_plan_ramps_and_delays_like_the_servo() -> None:
+    scenario, path = load_scenario("slalom_2")
+    loop = ClosedLoop(scenario, path, seed=0, control_rate_hz=20.0)
+    act = Actuation(loop.world)
+    act.command(VehicleCommand(steer_rad=0.3, speed_mps=5.0), now_s=0.0)
+    runs = act.plan(25)
+    assert sum(n for _, n in runs) == 25
+    # The steering waits out the 0.05 s delay (25 ticks of 2 ms): still straight.
+    assert act.steer_rad == 0.0
+    # Speed ramps at 2.5 m/s^2: 25 * 2.5 * 0.002 = 0.125 m/s after the period.
+    assert act.speed_ref_mps == pytest.approx(0.125)
+    # Every tick the drive speed changes, so no two ticks share controls.
+    assert len(runs) == 25
+    # Plan assumes data.time advances by dt per tick; move it on as mj_step would.
+    loop.world.data.time = 25 * 0.002
+    act.plan(25)
+    # Now the servo slews at 0.8 rad/s: 25 * 0.8 * 0.002 = 0.04 rad.
+    assert act.steer_rad == pytest.approx(0.04)
