@@ -256,7 +256,7 @@ def crop_grids(data_dir: Path, out_dir: Path, weights: Path = DEFAULT_WEIGHTS) -
 def _grid(crops: np.ndarray, p: np.ndarray, y: np.ndarray, cols: int = 12) -> np.ndarray:
     import cv2
 
-    scale = 3
+    scale = 2
     s = crops.shape[1] * scale if len(crops) else 96
     rows = max(1, -(-len(crops) // cols))
     img = np.full((rows * (s + 14), cols * s, 3), 255, np.uint8)

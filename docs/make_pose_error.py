@@ -30,7 +30,7 @@ def _run(name: str, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool
 
     def watch(loop: ClosedLoop) -> None:  # the cone_slam run's VIO input, same run
         t = loop.world.vehicle_pose()
-        e = loop.estimation_sensors[0].model._est
+        e = loop.estimation_sensors[0].model.estimate
         vio_err.append(float(np.hypot(e[0] - t.x_m, e[1] - t.y_m)))
 
     loop = ClosedLoop(scenario, path, seed=seed, observers=[watch])

@@ -61,9 +61,9 @@ class VioDriftConfig(BaseModel):
       ROVIO on EuRoC's ~1 % of distance (Delmerico & Scaramuzza, "A Benchmark Comparison
       of Monocular Visual-Inertial Odometry Algorithms for Flying Robots", ICRA 2018).
 
-    Together they give about 1-2 % of the distance travelled over the first 25 m at
-    3 m/s (measured in ``tests/estimation/test_drift.py``). The failure scenarios set
-    their own, larger values and say why (see the README).
+    Together they give a position error of 0.59 m rms (2.3 % of distance, median
+    0.47 m) after 25 m straight at 3 m/s (300 seeds; README "State estimation and
+    sweeps"). The failure scenarios set their own, larger values and say why.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -92,6 +92,11 @@ class VioDriftModel:
         self.yaw_bias_radps = float(rng.normal(0.0, config.yaw_bias_std_radps))
         self.scale = float(rng.normal(0.0, config.scale_std))
         self._est = np.zeros(3)  # x_m, y_m, yaw_rad in the VIO frame (= map)
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """(3,) the current ``[x_m, y_m, yaw_rad]`` (a copy)."""
+        return self._est.copy()
 
     def step(self, dp_base_m: np.ndarray, dyaw_rad: float, dt_s: float) -> np.ndarray:
         """Integrates one true increment; returns the estimate ``[x_m, y_m, yaw_rad]``.

@@ -51,7 +51,7 @@ def test_landmarks_pull_an_offset_pose_back() -> None:
 def _final_errors(loop: ClosedLoop) -> tuple[float, float]:
     true = loop.world.vehicle_pose()
     est = loop.estimator.pose()
-    vio = loop.estimation_sensors[0].model._est  # the drifting input, same run
+    vio = loop.estimation_sensors[0].model.estimate  # the drifting input, same run
     e_out = math.hypot(est.x_m - true.x_m, est.y_m - true.y_m)
     e_in = math.hypot(vio[0] - true.x_m, vio[1] - true.y_m)
     return e_in, e_out

@@ -102,3 +102,19 @@ def test_config_rejects_unknown_and_out_of_range() -> None:
     with pytest.raises(ValidationError):
         ConeMapConfig(grid_resolution_m=0.0)
     assert ConeMapConfig().model_dump() == {"association_radius_m": 1.0, "grid_resolution_m": 0.1}
+
+
+def test_last_added_from_names_the_detections_that_made_new_cones() -> None:
+    cone_map = ConeMap(ConeMapConfig(association_radius_m=1.0))
+    pose = Pose2D(0.0, 0.0, 0.0)
+    cone_map.add(pose, [ConeDetection(np.array([10.0, 0.0]), 1.0, 0.0)])
+    # detection 0 re-observes the mapped cone (0.3 m away), 1 and 2 are new
+    batch = [
+        ConeDetection(np.array([10.3, 0.0]), 1.0, 0.1),
+        ConeDetection(np.array([20.0, 1.0]), 1.0, 0.1),
+        ConeDetection(np.array([30.0, -1.0]), 1.0, 0.1),
+    ]
+    np.testing.assert_array_equal(cone_map.add(pose, batch), [1, 2])
+    np.testing.assert_array_equal(cone_map.last_added_from, [1, 2])
+    cone_map.add(pose, [])
+    assert cone_map.last_added_from.size == 0

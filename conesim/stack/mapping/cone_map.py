@@ -93,6 +93,7 @@ class ConeMap:
         self._xy_map_m = np.zeros((0, 2), dtype=np.float64)
         self._first_seen_t_s = np.zeros(0, dtype=np.float64)
         self._first_range_m = np.zeros(0, dtype=np.float64)
+        self._last_added_from = np.zeros(0, dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self._xy_map_m)
@@ -107,6 +108,7 @@ class ConeMap:
         Returns:
             (K,) int64 map indices of the cones added by this call.
         """
+        self._last_added_from = np.zeros(0, dtype=np.int64)
         if len(detections) == 0:
             return np.zeros(0, dtype=np.int64)
         xy_base_m = np.array([np.asarray(d.xy_base_m, dtype=np.float64)[:2] for d in detections])
@@ -114,6 +116,7 @@ class ConeMap:
         is_new = associate_new(self._xy_map_m, xy_map_m, self.config.association_radius_m)
         first_index = len(self._xy_map_m)
         new = np.flatnonzero(is_new)
+        self._last_added_from = new
         self._xy_map_m = np.vstack([self._xy_map_m, xy_map_m[new]])
         self._first_seen_t_s = np.concatenate(
             [self._first_seen_t_s, [float(detections[i].t_s) for i in new]]
@@ -122,6 +125,12 @@ class ConeMap:
             [self._first_range_m, [float(detections[i].range_m) for i in new]]
         )
         return np.arange(first_index, first_index + len(new), dtype=np.int64)
+
+    @property
+    def last_added_from(self) -> np.ndarray:
+        """(K,) indices into the last :meth:`add` call's detections of the cones it added,
+        in the order of the returned map indices."""
+        return self._last_added_from.copy()
 
     @property
     def cones_xy_map_m(self) -> np.ndarray:

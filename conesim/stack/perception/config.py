@@ -55,7 +55,13 @@ class PerceptionConfig(BaseModel):
     weights: str = Field(
         str(DEFAULT_WEIGHTS.relative_to(REPO_ROOT)), description="relative to the repo root"
     )
-    cnn_threshold: float | None = Field(None, ge=0.0, le=1.0, description="None: sidecar's")
+    cnn_threshold: float | None = Field(
+        0.9,
+        ge=0.0,
+        le=1.0,
+        description="None: the sidecar's ROC operating point. The loop runs stricter "
+        "(0.9): a false cone in the map is fatal, a missed crop is retried next scan",
+    )
     input_px: int = Field(32, ge=8, le=256)
     crop_margin: float = Field(0.3, ge=0.0, le=2.0, description="of the cone height, each side")
     min_crop_px: int = Field(8, ge=2, le=256)
