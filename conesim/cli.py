@@ -41,13 +41,37 @@ def write_json(path: Path, obj: Any) -> None:
     path.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n", encoding="utf-8")
 
 
-def _load(name: str):
-    from conesim.scenario import ScenarioError, load_scenario
+def _load(name: str, args: argparse.Namespace | None = None):
+    """Loads a scenario; ``--perception`` / ``--estimation`` in ``args`` override it."""
+    from conesim.scenario import ScenarioError, load_scenario, with_overrides
 
     try:
-        return load_scenario(name)
+        scenario, path = load_scenario(name)
+        if args is not None:
+            scenario = with_overrides(scenario, path, **_overrides(args))
     except ScenarioError as e:
         raise UserError(str(e)) from None
+    return scenario, path
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, str]:
+    keys = ("perception", "estimation")
+    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+
+
+def _add_override_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--perception",
+        choices=("full", "ground_truth"),
+        default=None,
+        help="override the scenario's perception (full: LiDAR + camera + CNN)",
+    )
+    p.add_argument(
+        "--estimation",
+        choices=("ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam"),
+        default=None,
+        help="override the scenario's pose estimation source",
+    )
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -78,7 +102,14 @@ def _summary_table(m: dict[str, Any]):
         ("cones passed / total", f"{m['cones_passed']} / {m['cones_total']}"),
         ("cones hit", str(m["cones_hit"])),
         ("wrong side", str(m["wrong_side"])),
-        ("cones mapped (false)", f"{m['cones_mapped']} ({m['false_cones_in_map']})"),
+        (
+            "cones mapped (false, twice)",
+            f"{m['cones_mapped']} ({m['false_cones_in_map']}, {m['duplicate_cones_in_map']})",
+        ),
+        (
+            "map error median / max (m)",
+            f"{_fmt(m['map_error_median_m'], 3)} / {_fmt(m['map_error_max_m'], 3)}",
+        ),
         ("min clearance (m)", _fmt(m["min_clearance_m"])),
         (
             "lateral error mean / max (m)",
@@ -106,7 +137,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from conesim.loop import ClosedLoop
     from conesim.viz.map_plot import plot_map
 
-    scenario, path = _load(args.scenario)
+    scenario, path = _load(args.scenario, args)
     if args.duration is not None and args.duration <= 0:
         raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
     console = Console(stderr=True)
@@ -257,6 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("scenario", metavar="SCENARIO")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    _add_override_args(r)
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
     r.add_argument("--duration", type=float, default=None, help="override duration_s")
     r.add_argument("--check", action="store_true", help="exit 1 if the run is not a success")
@@ -314,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_sweep_parser(sub) -> None:
     s = sub.add_parser(
         "sweep",
-        help="run a scenario over N seeds in parallel; success rate with a 95% interval",
+        help="run a scenario over N seeds in parallel; success rate with a 95%% interval",
         description="Run SCENARIO for seeds START..START+N-1 (a local process pool, or Ray "
         "with --backend ray), print the success rate with its Wilson 95%% interval, cones "
         "hit per run and the clearance distribution, and write DIR/sweep.json and "
@@ -323,6 +355,7 @@ def _add_sweep_parser(sub) -> None:
     )
     s.add_argument("scenario", metavar="SCENARIO")
     s.add_argument("--seeds", type=int, default=30, help="number of seeds (default 30)")
+    _add_override_args(s)
     s.add_argument("--seed-start", type=int, default=0, help="first seed (default 0)")
     s.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
     s.add_argument("--backend", default="local", help="local (default) or ray")
@@ -360,7 +393,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from conesim.sweep import sweep, write_outputs
 
     _check_sweep_args(args)
-    scenario, path = _load(args.scenario)
+    scenario, path = _load(args.scenario, args)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
     with Progress(
         f"[bold]{scenario.name}[/bold] sweep",
@@ -373,9 +406,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     ) as bar:
         task = bar.add_task("sweep", total=len(seeds))
         result = sweep(
-            path, seeds, args.workers, args.backend, args.duration, lambda: bar.advance(task)
+            path,
+            seeds,
+            args.workers,
+            args.backend,
+            args.duration,
+            lambda: bar.advance(task),
+            overrides=_overrides(args),
         )
     meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
+    meta["overrides"] = _overrides(args)
     meta["backend"] = args.backend
     js, cs = write_outputs(result, Path(args.out), meta)
     s = result.summary

@@ -57,7 +57,7 @@ from sim.world import Placement, World, build_world
 
 CONTROL_RATE_HZ = 50.0
 LOG_EVERY_CONTROL_STEPS = 1
-MAP_TO_TRUTH_RADIUS_M = 2.0
+MAP_LABEL_RADIUS_M = 1.0
 PERCEPTION_POSE_HISTORY = 50  # control periods of estimates kept (1 s at 50 Hz)
 
 
@@ -195,6 +195,9 @@ class ClosedLoop:
         self.last_command = VehicleCommand(0.0, 0.0, 0.0)
         self.done = False
         self.last_detections: list[ConeDetection] = []
+        #: for each mapped cone, the true cone its first detection came from (-1: none);
+        #: truth for the metrics only, never seen by the stack
+        self.map_truth_index: list[int] = []
         self.observers = list(observers)
         self.tick_hooks: list[Callable[[], None]] = []
         self._init_sensors(scenario, sensors)
@@ -333,11 +336,26 @@ class ClosedLoop:
         self.timing.add("estimation", time.perf_counter() - t0)
         t0 = time.perf_counter()
         new = self.cone_map.add(pose, detections)
+        self._label_new_map_cones(detections)
         t1 = time.perf_counter()
         self.timing.add("mapping", t1 - t0)
         if len(new) or self.tick == 0:
             self.path = self.planner.update(self.cone_map.cones_xy_map_m, pose)
             self.timing.add("planning", time.perf_counter() - t1)
+
+    def _label_new_map_cones(self, detections: list[ConeDetection]) -> None:
+        """Names the true cone behind each cone the map just added: its detection placed
+        with the *true* pose, matched to the nearest true cone now within 1 m. Placed
+        with the estimated pose instead, a drifting estimate would blame the wrong cone."""
+        added = self.cone_map.last_added_from
+        if added.size == 0:
+            return
+        true_pose = self.world.vehicle_pose()
+        xy = true_pose.transform_to_map(np.array([detections[k].xy_base_m[:2] for k in added]))
+        truth = self.world.cone_positions_xyz()[:, :2]
+        self.map_truth_index.extend(
+            int(i) for i in metrics.truth_index_of(xy, truth, MAP_LABEL_RADIUS_M)
+        )
 
     def _sense_and_plan(self) -> Pose2D:
         pose = self._update_estimate()
@@ -506,16 +524,13 @@ class RunResult:
         x_mid = 0.5 * (w.vehicle.footprint_m[0] + w.vehicle.footprint_m[1])
         passed = metrics.sides_passed(traj, true_xy, x_ref_m=x_mid)
         map_xy = loop.cone_map.cones_xy_map_m
-        planned = metrics.planned_sides(
-            map_xy, loop.path.cone_sides, true_xy, MAP_TO_TRUTH_RADIUS_M
-        )
+        truth_index = np.array(loop.map_truth_index, dtype=np.int64)
+        planned = metrics.planned_sides(truth_index, loop.path.cone_sides, len(true_xy))
+        duplicate = metrics.duplicate_map_cones(truth_index)
+        first = (truth_index >= 0) & ~duplicate
+        map_err = np.linalg.norm(map_xy[first] - true_xy[truth_index[first]], axis=1)
         wrong = (passed != 0) & (planned != 0) & (passed != planned)
         ok_cone = (passed != 0) & (passed == planned) & ~hit
-        d_false = (
-            np.linalg.norm(map_xy[:, None] - true_xy[None], axis=-1).min(axis=1)
-            if len(map_xy) and len(true_xy)
-            else np.zeros(len(map_xy))
-        )
         lat = metrics.distance_to_polyline(est[:, :2], loop.path.xy_map_m)
         sim_time = float(w.data.time)
         m = {
@@ -527,8 +542,11 @@ class RunResult:
             "cones_passed": int((passed != 0).sum()),
             "wrong_side": int(wrong.sum()),
             "cones_unmapped": int((planned == 0).sum()),
-            "false_cones_in_map": int((d_false > MAP_TO_TRUTH_RADIUS_M).sum()),
+            "false_cones_in_map": int((truth_index < 0).sum()),
+            "duplicate_cones_in_map": int(duplicate.sum()),
             "cones_mapped": int(len(map_xy)),
+            "map_error_median_m": float(np.median(map_err)) if len(map_err) else None,
+            "map_error_max_m": float(map_err.max()) if len(map_err) else None,
             "min_clearance_m": float(clearance.min()) if len(clearance) else None,
             "clearance_m": [round(float(c), 4) for c in clearance],
             "side_passed": passed.tolist(),

@@ -74,19 +74,44 @@ def sides_passed(traj: np.ndarray, cones_xy_m: np.ndarray, x_ref_m: float = 0.0)
     return out
 
 
-def planned_sides(
-    map_xy_m: np.ndarray, map_sides: np.ndarray, true_xy_m: np.ndarray, radius_m: float
-) -> np.ndarray:
-    """(N,) the planner's side for each true cone: the side of the nearest mapped cone
-    within ``radius_m``, 0 if none is near (the cone was never mapped)."""
-    out = np.zeros(len(true_xy_m), dtype=np.int8)
-    if len(map_xy_m) == 0:
-        return out
-    d = np.linalg.norm(true_xy_m[:, None, :] - map_xy_m[None, :, :], axis=-1)
-    j = d.argmin(axis=1)
-    near = d[np.arange(len(true_xy_m)), j] <= radius_m
-    out[near] = np.asarray(map_sides)[j[near]]
+def planned_sides(map_truth_index: np.ndarray, map_sides: np.ndarray, n_true: int) -> np.ndarray:
+    """(N,) the planner's side for each true cone: the side of the first mapped cone made
+    from a detection of it, 0 if it was never mapped.
+
+    Args:
+        map_truth_index: (M,) for each mapped cone, the true cone its first detection
+            came from (-1: none, a false cone).
+        map_sides: (M,) the planner's side of each mapped cone (``Path2D.cone_sides``).
+        n_true: number of true cones.
+    """
+    out = np.zeros(n_true, dtype=np.int8)
+    sides = np.asarray(map_sides)
+    for j in range(min(len(map_truth_index), len(sides)) - 1, -1, -1):  # first one wins
+        if map_truth_index[j] >= 0:
+            out[map_truth_index[j]] = sides[j]
     return out
+
+
+def duplicate_map_cones(map_truth_index: np.ndarray) -> np.ndarray:
+    """(M,) bool: mapped cones made from a true cone that was already in the map (the
+    thesis' first-detection map maps a cone twice once the pose has drifted past the
+    association radius, or when a knocked cone is dragged)."""
+    seen: set[int] = set()
+    out = np.zeros(len(map_truth_index), dtype=bool)
+    for j, i in enumerate(map_truth_index):
+        if i >= 0:
+            out[j] = i in seen
+            seen.add(int(i))
+    return out
+
+
+def truth_index_of(xy_map_m: np.ndarray, true_xy_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """(K,) index of the nearest true cone within ``radius_m`` of each point, -1 if none."""
+    if len(true_xy_m) == 0 or len(xy_map_m) == 0:
+        return np.full(len(xy_map_m), -1, dtype=np.int64)
+    d = np.linalg.norm(xy_map_m[:, None, :] - true_xy_m[None, :, :], axis=-1)
+    j = d.argmin(axis=1)
+    return np.where(d[np.arange(len(xy_map_m)), j] <= radius_m, j, -1)
 
 
 def distance_to_polyline(points_xy: np.ndarray, path_xy: np.ndarray) -> np.ndarray:

@@ -119,7 +119,7 @@ class Scenario(_Strict):
     estimation: Literal["ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam"] = (
         "ground_truth"
     )
-    perception: Literal["full", "ground_truth"] = "ground_truth"
+    perception: Literal["full", "ground_truth"] = "full"
     vehicle: VehicleConfig = VehicleConfig()
     course: Course
     props: list[PropEntry] = []
@@ -155,6 +155,22 @@ def _format_error(path: Path, err: ValidationError) -> str:
     more = len(err.errors()) - 1
     tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
     return f"{path}: {key or '<top level>'}: {msg}{got_s}{tail}"
+
+
+def with_overrides(scenario: Scenario, source: str | Path, **overrides: str | None) -> Scenario:
+    """``scenario`` with top-level keys replaced (``None`` values are ignored), validated
+    like the file itself.
+
+    Raises:
+        ScenarioError: naming the key and what is allowed.
+    """
+    update = {k: v for k, v in overrides.items() if v is not None}
+    if not update:
+        return scenario
+    try:
+        return Scenario.model_validate({**scenario.model_dump(), **update})
+    except ValidationError as e:
+        raise ScenarioError(_format_error(Path(source), e)) from None
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:

@@ -67,13 +67,21 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def run_one(scenario_path: str, seed: int, duration_s: float | None = None) -> dict[str, Any]:
-    """Runs one seed; returns its per-run record (``RUN_FIELDS`` + ``clearance_m``)."""
+def run_one(
+    scenario_path: str,
+    seed: int,
+    duration_s: float | None = None,
+    overrides: dict[str, str] | None = None,
+) -> dict[str, Any]:
+    """Runs one seed; returns its per-run record (``RUN_FIELDS`` + ``clearance_m``).
+
+    ``overrides`` replaces top-level scenario keys (``perception``, ``estimation``)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from conesim.loop import ClosedLoop
-    from conesim.scenario import load_scenario
+    from conesim.scenario import load_scenario, with_overrides
 
     scenario, path = load_scenario(scenario_path)
+    scenario = with_overrides(scenario, path, **(overrides or {}))
     result = ClosedLoop(scenario, path, seed=seed).run(duration_s)
     m = result.metrics
     err = np.hypot(*(result.est_traj[:, :2] - result.true_traj[:, :2]).T)
@@ -91,17 +99,17 @@ def run_one(scenario_path: str, seed: int, duration_s: float | None = None) -> d
 
 
 def _run_local(
-    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, progress
+    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, overrides, progress
 ) -> list[dict[str, Any]]:
     if workers == 1:
         out = []
         for s in seeds:
-            out.append(run_one(path, s, duration_s))
+            out.append(run_one(path, s, duration_s, overrides))
             progress()
         return out
     records: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        futures = [pool.submit(run_one, path, s, duration_s) for s in seeds]
+        futures = [pool.submit(run_one, path, s, duration_s, overrides) for s in seeds]
         for f in as_completed(futures):
             records.append(f.result())
             progress()
@@ -116,7 +124,7 @@ def ray_available() -> bool:
 
 
 def _run_ray(
-    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, progress
+    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, overrides, progress
 ) -> list[dict[str, Any]]:
     import ray
 
@@ -129,7 +137,7 @@ def _run_ray(
         started = True
     try:
         remote = ray.remote(num_cpus=1)(run_one)
-        pending = [remote.remote(path, s, duration_s) for s in seeds]
+        pending = [remote.remote(path, s, duration_s, overrides) for s in seeds]
         records = []
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
@@ -190,6 +198,7 @@ def sweep(
     backend: str = "local",
     duration_s: float | None = None,
     progress: Callable[[], None] | None = None,
+    overrides: dict[str, str] | None = None,
 ) -> SweepResult:
     """Runs every seed and summarises.
 
@@ -200,13 +209,15 @@ def sweep(
         backend: ``"local"`` or ``"ray"``.
         duration_s: overrides the scenario's duration.
         progress: called once per finished run.
+        overrides: top-level scenario keys to replace (``perception``, ``estimation``).
     """
-    from conesim.scenario import load_scenario
+    from conesim.scenario import load_scenario, with_overrides
 
     scenario, path = load_scenario(scenario_path)
+    scenario = with_overrides(scenario, path, **(overrides or {}))
     tick = progress if progress is not None else (lambda: None)
     runner = _run_ray if backend == "ray" else _run_local
-    records = runner(str(path), list(seeds), max(1, int(workers)), duration_s, tick)
+    records = runner(str(path), list(seeds), max(1, int(workers)), duration_s, overrides, tick)
     records.sort(key=lambda r: r["seed"])
     return SweepResult(scenario.name, records, summarise(scenario.name, records))
 

@@ -11,12 +11,15 @@ import numpy as np
 import pytest
 
 from conesim.loop import ClosedLoop
-from conesim.scenario import load_scenario
+from conesim.scenario import load_scenario, with_overrides
 
 
 @pytest.mark.parametrize("seed", range(5))
 def test_slalom_10_at_5_mps_succeeds(seed: int) -> None:
+    # The planner and controller on ground-truth detections (the full detector has its
+    # own closed-loop test below and its recall tests in tests/perception).
     scenario, path = load_scenario("slalom_10")
+    scenario = with_overrides(scenario, path, perception="ground_truth")
     assert scenario.vehicle.target_speed_mps == 5.0
     m = ClosedLoop(scenario, path, seed=seed).run().metrics
     assert m["cones_hit"] == 0, m
@@ -26,6 +29,15 @@ def test_slalom_10_at_5_mps_succeeds(seed: int) -> None:
     # The planner's offset is 1.5 m; the car is 1.62 m wide (0.81 m half width) and the
     # cone base 0.145 m: at best 1.5 - 0.81 - 0.145 = 0.545 m. Demand at least 0.1 m.
     assert m["min_clearance_m"] > 0.1, m
+
+
+def test_slalom_10_with_the_full_detector_succeeds_with_no_false_cone() -> None:
+    # LiDAR candidates -> camera crops -> CNN -> map, closed loop (the scenario default).
+    scenario, path = load_scenario("slalom_10")
+    assert scenario.perception == "full"
+    m = ClosedLoop(scenario, path, seed=0).run().metrics
+    assert m["success"], m
+    assert m["false_cones_in_map"] == 0 and m["cones_mapped"] == 10, m
 
 
 def _strip_timing(m: dict) -> dict:

@@ -37,12 +37,19 @@ def test_sides_passed() -> None:
     np.testing.assert_array_equal(metrics.sides_passed(traj, cones), [1, -1, 0])
 
 
-def test_planned_sides_by_association() -> None:
-    map_xy = np.array([[5.1, 0.0], [15.0, 0.3]])
-    sides = np.array([-1, 1])
-    true_xy = np.array([[5.0, 0.0], [15.0, 0.0], [40.0, 0.0]])
-    # the third true cone has no mapped cone within 2 m -> 0 (never mapped)
-    np.testing.assert_array_equal(metrics.planned_sides(map_xy, sides, true_xy, 2.0), [-1, 1, 0])
+def test_planned_sides_duplicates_and_labels() -> None:
+    # map cones 0, 1 come from true cones 1, 0; map cone 2 is a second mapping of true
+    # cone 1 (a drifted re-detection); map cone 3 is false. True cone 2 was never mapped.
+    truth_index = np.array([1, 0, 1, -1])
+    sides = np.array([-1, 1, -1, 1])
+    np.testing.assert_array_equal(metrics.planned_sides(truth_index, sides, 3), [1, -1, 0])
+    np.testing.assert_array_equal(
+        metrics.duplicate_map_cones(truth_index), [False, False, True, False]
+    )
+    true_xy = np.array([[5.0, 0.0], [15.0, 0.0]])
+    pts = np.array([[5.4, 0.3], [15.0, 1.5], [14.2, 0.0]])
+    # 0.5 m from cone 0; 1.5 m from cone 1 (beyond 1 m); 0.8 m from cone 1
+    np.testing.assert_array_equal(metrics.truth_index_of(pts, true_xy, 1.0), [0, -1, 1])
 
 
 def test_cones_hit_rules() -> None:

@@ -7,12 +7,14 @@ import pytest
 
 from conesim.loop import ClosedLoop
 from conesim.msgs import VehicleCommand
-from conesim.scenario import load_scenario
+from conesim.scenario import load_scenario, with_overrides
 from sim.vehicle import Actuation
 
 
 def test_batched_physics_equals_tick_by_tick_bit_for_bit() -> None:
     scenario, path = load_scenario("slalom_2")
+    # Ground-truth detection: the full detector's LiDAR is a tick hook itself.
+    scenario = with_overrides(scenario, path, perception="ground_truth")
     batched = ClosedLoop(scenario, path, seed=1, control_rate_hz=20.0)
     ticked = ClosedLoop(scenario, path, seed=1, control_rate_hz=20.0)
     ticked.tick_hooks.append(lambda: None)  # a hook forces the tick-by-tick path

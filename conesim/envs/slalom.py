@@ -84,7 +84,9 @@ run``). The env never truncates: the registered ``TimeLimit`` does (800 steps = 
 |---|---|---|
 | ``scenario`` | ``"slalom_10"`` | scenario name or TOML path, or a :class:`Scenario` |
 | ``scenario_path`` | ``None`` | the file of a :class:`Scenario` (track CSVs are relative) |
-| ``perception``, ``estimation`` | ``None`` | override the scenario's |
+| ``perception`` | ``"ground_truth"`` | the detector; ``"full"``: LiDAR + camera + CNN (~15x |
+| | | slower); ``None``: the scenario's own |
+| ``estimation`` | ``None`` | override the scenario's |
 | ``residual`` | ``False`` | actions correct pure pursuit's command |
 | ``residual_steer_rad``, ``residual_speed_mps`` | 0.1, 1.0 | residual scales |
 | ``max_speed_mps`` | 1.5 x scenario target speed | the speed action's top |
@@ -116,12 +118,11 @@ from typing import Any
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from pydantic import TypeAdapter, ValidationError
 
 from conesim import metrics
-from conesim.loop import MAP_TO_TRUTH_RADIUS_M, ClosedLoop
+from conesim.loop import ClosedLoop
 from conesim.msgs import Path2D, VehicleCommand, wrap_angle
-from conesim.scenario import SCENARIO_DIR, Scenario, load_scenario
+from conesim.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario, with_overrides
 
 CONTROL_RATE_HZ = 20.0
 MAX_EPISODE_STEPS = 800  # 40 s at 20 Hz, slalom_10's duration
@@ -187,16 +188,6 @@ def project_on_path(
     return j, s, float(math.copysign(math.hypot(off[k, 0], off[k, 1]), cross))
 
 
-def _validated(scenario: Scenario, key: str, value: str) -> Scenario:
-    """``scenario`` with ``key`` replaced by ``value``, checked against the schema."""
-    try:
-        TypeAdapter(Scenario.model_fields[key].annotation).validate_python(value)
-    except ValidationError:
-        allowed = Scenario.model_fields[key].annotation
-        raise ValueError(f"{key}={value!r} is not one of {allowed}") from None
-    return scenario.model_copy(update={key: value})
-
-
 @dataclass
 class _Episode:
     """What one episode accumulates besides the loop."""
@@ -237,7 +228,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self,
         scenario: str | Path | Scenario = "slalom_10",
         scenario_path: str | Path | None = None,
-        perception: str | None = None,
+        perception: str | None = "ground_truth",
         estimation: str | None = None,
         residual: bool = False,
         residual_steer_rad: float = 0.1,
@@ -262,10 +253,10 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             path = Path(scenario_path) if scenario_path else SCENARIO_DIR / f"{sc.name}.toml"
         else:
             sc, path = load_scenario(scenario)
-        if perception is not None:
-            sc = _validated(sc, "perception", perception)
-        if estimation is not None:
-            sc = _validated(sc, "estimation", estimation)
+        try:
+            sc = with_overrides(sc, path, perception=perception, estimation=estimation)
+        except ScenarioError as e:
+            raise ValueError(str(e)) from None
         self.scenario, self.scenario_path = sc, path
         self.residual = bool(residual)
         self.residual_steer_rad = float(residual_steer_rad)
@@ -500,11 +491,10 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         side = np.where(rel[idx, 1] > 0, 1, -1)
         loop = ep.loop
         planned = metrics.planned_sides(
-            loop.cone_map.cones_xy_map_m,
+            np.array(loop.map_truth_index, dtype=np.int64),
             loop.path.cone_sides,
-            loop.initial_cones_xyz[idx, :2],
-            MAP_TO_TRUTH_RADIUS_M,
-        )
+            len(loop.initial_cones_xyz),
+        )[idx]
         wrong = int(((planned != 0) & (planned != side)).sum())
         ep.wrong_side += wrong
         return wrong
