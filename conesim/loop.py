@@ -44,6 +44,7 @@ from conesim.stack.mapping.cone_map import ConeMap
 from conesim.stack.perception.pipeline import PerceptionPipeline, lidar_to_now
 from conesim.stack.planning.cosine_slalom import CosineSlalomPlanner
 from sim.sensors.camera import Camera
+from sim.sensors.delay import period_ticks
 from sim.sensors.drift import GnssReceiver, VioDrift
 from sim.sensors.encoders import WheelEncoders
 from sim.sensors.ground_truth import (
@@ -66,17 +67,6 @@ def component_rng(seed: int, name: str) -> np.random.Generator:
     return np.random.default_rng(
         np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()),))
     )
-
-
-def ticks_for(rate_hz: float, timestep_s: float, what: str) -> int:
-    """Physics ticks per period of a component; raises if they do not divide evenly."""
-    ticks = 1.0 / (rate_hz * timestep_s)
-    n = round(ticks)
-    if n < 1 or abs(ticks - n) > 1e-6:
-        raise ValueError(
-            f"{what}: rate {rate_hz} Hz is not a whole number of physics steps of {timestep_s} s"
-        )
-    return n
 
 
 @dataclass
@@ -174,10 +164,10 @@ class ClosedLoop:
         )
         m = self.world.model
         dt = float(m.opt.timestep)
-        self.control_ticks = ticks_for(control_rate_hz, dt, "control")
+        self.control_ticks = period_ticks(control_rate_hz, dt, "control")
         self.actuation = Actuation(self.world)
         self.detector = GroundTruthDetector(self.world, GroundTruthDetectorConfig())
-        self.detector_ticks = ticks_for(self.detector.config.rate_hz, dt, "detector")
+        self.detector_ticks = period_ticks(self.detector.config.rate_hz, dt, "detector")
         self.pose_sensor = GroundTruthPoseSensor(self.world)
         self.estimator = make_estimator(scenario)
         self.estimation_sensors = make_estimation_sensors(scenario, self.world, self.seed)
