@@ -10,7 +10,7 @@ whose ``t_s + latency_s`` has passed, oldest first.
 from __future__ import annotations
 
 from collections import deque
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
 
@@ -45,3 +45,38 @@ class DelayLine(Generic[T]):
         while self._queue and self._queue[0][0] + self.latency_s <= now_s + _EPS_S:
             out.append(self._queue.popleft()[1])
         return out
+
+
+class PeriodicSensor(Generic[T]):
+    """A sensor that samples every ``period_ticks`` physics steps and publishes each
+    sample ``latency_s`` later. Subclasses implement :meth:`sample`.
+
+    Args:
+        data: the simulation's ``MjData`` (only ``time`` is read here).
+        timestep_s: the physics step.
+        rate_hz: the sample rate (must divide the physics rate).
+        latency_s: transport delay.
+        what: the config key, for the error message.
+    """
+
+    def __init__(
+        self, data: Any, timestep_s: float, rate_hz: float, latency_s: float, what: str
+    ) -> None:
+        self._clock = data
+        self._dt_s = float(timestep_s)
+        self.period_ticks = period_ticks(rate_hz, self._dt_s, what)
+        self._line: DelayLine[T] = DelayLine(latency_s)
+
+    def sample(self) -> T:
+        """The measurement now."""
+        raise NotImplementedError
+
+    def on_tick(self) -> None:
+        """Samples if a sample is due at this physics step."""
+        t = float(self._clock.time)
+        if round(t / self._dt_s) % self.period_ticks == 0:
+            self._line.push(t, self.sample())
+
+    def due(self, now_s: float) -> list[T]:
+        """The messages published by ``now_s``, oldest first."""
+        return self._line.due(now_s)

@@ -37,7 +37,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from conesim.msgs import GnssFix, Pose2D, PoseMeasurement, wrap_angle
-from sim.sensors.delay import DelayLine, period_ticks
+from sim.sensors.delay import PeriodicSensor
 from sim.world import World
 
 
@@ -119,7 +119,7 @@ class VioDriftModel:
         return e.copy()
 
 
-class VioDrift:
+class VioDrift(PeriodicSensor[PoseMeasurement]):
     """The VIO stand-in on a world: samples the true pose at ``rate_hz`` and publishes
     the drifted pose as a :class:`PoseMeasurement` after ``latency_s``.
 
@@ -132,17 +132,11 @@ class VioDrift:
     def __init__(self, world: World, config: VioDriftConfig, rng: np.random.Generator) -> None:
         self._world = world
         self.config = config
-        self._dt_s = float(world.model.opt.timestep)
-        self.period_ticks = period_ticks(config.rate_hz, self._dt_s, "vio.rate_hz")
+        super().__init__(
+            world.data, world.model.opt.timestep, config.rate_hz, config.latency_s, "vio.rate_hz"
+        )
         self.model = VioDriftModel(config, rng)
         self._last_true = world.vehicle_pose()
-        self._line: DelayLine[PoseMeasurement] = DelayLine(config.latency_s)
-
-    def on_tick(self) -> None:
-        """Samples if a sample is due at this physics step."""
-        t = float(self._world.data.time)
-        if round(t / self._dt_s) % self.period_ticks == 0:
-            self._line.push(t, self.sample())
 
     def sample(self) -> PoseMeasurement:
         """Integrates the true motion since the last sample; the drifted pose now."""
@@ -154,10 +148,6 @@ class VioDrift:
         self._last_true = true
         pose = Pose2D(float(est[0]), float(est[1]), float(est[2]), true.t_s)
         return PoseMeasurement(pose=pose, t_s=true.t_s)
-
-    def due(self, now_s: float) -> list[PoseMeasurement]:
-        """The messages published by ``now_s``, oldest first."""
-        return self._line.due(now_s)
 
 
 class GnssConfig(BaseModel):
@@ -202,7 +192,7 @@ class GnssModel:
         return self.bias_m + self.config.white_std_m * self._rng.normal(size=2)
 
 
-class GnssReceiver:
+class GnssReceiver(PeriodicSensor[GnssFix]):
     """Position fixes of ``base`` in ``map`` at ``rate_hz``, published after ``latency_s``.
 
     Args:
@@ -214,23 +204,13 @@ class GnssReceiver:
     def __init__(self, world: World, config: GnssConfig, rng: np.random.Generator) -> None:
         self._world = world
         self.config = config
-        self._dt_s = float(world.model.opt.timestep)
-        self.period_ticks = period_ticks(config.rate_hz, self._dt_s, "gnss.rate_hz")
+        super().__init__(
+            world.data, world.model.opt.timestep, config.rate_hz, config.latency_s, "gnss.rate_hz"
+        )
         self.model = GnssModel(config, self.period_ticks * self._dt_s, rng)
-        self._line: DelayLine[GnssFix] = DelayLine(config.latency_s)
-
-    def on_tick(self) -> None:
-        """Takes a fix if one is due at this physics step."""
-        t = float(self._world.data.time)
-        if round(t / self._dt_s) % self.period_ticks == 0:
-            self._line.push(t, self.sample())
 
     def sample(self) -> GnssFix:
         """A fix now."""
         true = self._world.vehicle_pose()
         e = self.model.error()
         return GnssFix(true.x_m + e[0], true.y_m + e[1], self.model.std_m, true.t_s)
-
-    def due(self, now_s: float) -> list[GnssFix]:
-        """The messages published by ``now_s``, oldest first."""
-        return self._line.due(now_s)

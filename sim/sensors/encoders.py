@@ -32,7 +32,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from conesim.msgs import WheelOdometry
-from sim.sensors.delay import DelayLine, period_ticks
+from sim.sensors.delay import PeriodicSensor
 from sim.world import World
 
 
@@ -75,7 +75,7 @@ def quantise(value: float, step: float) -> float:
     return value if step <= 0.0 else step * round(value / step)
 
 
-class WheelEncoders:
+class WheelEncoders(PeriodicSensor[WheelOdometry]):
     """Rear wheel-speed and steering-angle encoders emitting :class:`WheelOdometry`.
 
     Args:
@@ -89,8 +89,9 @@ class WheelEncoders:
         self.config = config
         self._data = world.data
         self._params = world.vehicle
-        self._dt_s = float(m.opt.timestep)
-        self.period_ticks = period_ticks(config.rate_hz, self._dt_s, "encoders.rate_hz")
+        super().__init__(
+            world.data, m.opt.timestep, config.rate_hz, config.latency_s, "encoders.rate_hz"
+        )
         self._wheel_adr = np.array([m.joint(n).qposadr[0] for n in ("wheel_rl", "wheel_rr")])
         self._steer_adr = np.array([m.joint(n).qposadr[0] for n in ("steer_fl", "steer_fr")])
         self._rng = rng
@@ -99,18 +100,9 @@ class WheelEncoders:
         self.steer_offset_rad = math.radians(float(rng.normal(0.0, config.steer_offset_std_deg)))
         self._tick_rad = 2.0 * math.pi / config.ticks_per_rev
         self._counts = self._read_counts()
-        self._line: DelayLine[WheelOdometry] = DelayLine(config.latency_s)
 
     def _read_counts(self) -> np.ndarray:
         return np.floor(self._data.qpos[self._wheel_adr] / self._tick_rad)
-
-    def _tick_index(self) -> int:
-        return round(float(self._data.time) / self._dt_s)
-
-    def on_tick(self) -> None:
-        """Samples both encoders if a sample is due at this physics step."""
-        if self._tick_index() % self.period_ticks == 0:
-            self._line.push(float(self._data.time), self.sample())
 
     def sample(self) -> WheelOdometry:
         """Samples now: speed over the period since the last sample, steering angle now."""
@@ -130,7 +122,3 @@ class WheelEncoders:
         )
         steer = quantise(steer, math.radians(c.steer_resolution_deg))
         return WheelOdometry(speed_mps=speed, steer_rad=steer, t_s=float(self._data.time))
-
-    def due(self, now_s: float) -> list[WheelOdometry]:
-        """The messages published by ``now_s``, oldest first."""
-        return self._line.due(now_s)
