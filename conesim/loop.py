@@ -57,7 +57,6 @@ from sim.vehicle import Actuation
 from sim.world import Placement, World, build_world
 
 CONTROL_RATE_HZ = 50.0
-LOG_EVERY_CONTROL_STEPS = 1
 MAP_LABEL_RADIUS_M = 1.0
 PERCEPTION_POSE_HISTORY = 50  # control periods of estimates kept (1 s at 50 Hz)
 
@@ -444,7 +443,7 @@ class ClosedLoop:
     def _course_complete(self, pose: Pose2D, speed: float, auto: VehicleCommand) -> bool:
         """The path has been driven to its end and the car has stopped."""
         xy = self.path.xy_map_m
-        if len(self.cone_map.cones_xy_map_m) == 0 or len(xy) < 2:
+        if len(self.cone_map) == 0 or len(xy) < 2:
             return False
         near_end = np.hypot(xy[-1, 0] - pose.x_m, xy[-1, 1] - pose.y_m) < 3.0
         return bool(near_end and auto.speed_mps < 0.05 and speed < 0.2)
