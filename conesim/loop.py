@@ -530,7 +530,7 @@ class RunResult:
             "cones_hit": int(hit.sum()),
             "cones_passed": int((passed != 0).sum()),
             "wrong_side": int(wrong.sum()),
-            "cones_unmapped": int((planned == 0).sum()),
+            "cones_unmapped": int(len(true_xy) - len(set(truth_index[truth_index >= 0]))),
             "false_cones_in_map": int((truth_index < 0).sum()),
             "duplicate_cones_in_map": int(duplicate.sum()),
             "cones_mapped": int(len(map_xy)),

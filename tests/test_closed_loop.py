@@ -38,6 +38,7 @@ def test_slalom_10_with_the_full_detector_succeeds_with_no_false_cone() -> None:
     m = ClosedLoop(scenario, path, seed=0).run().metrics
     assert m["success"], m
     assert m["false_cones_in_map"] == 0 and m["cones_mapped"] == 10, m
+    assert m["cones_unmapped"] == 0 and m["duplicate_cones_in_map"] == 0, m
 
 
 def _strip_timing(m: dict) -> dict:
