@@ -11,6 +11,7 @@ Per control period (default 50 Hz):
 
 from __future__ import annotations
 
+import math
 import time
 import zlib
 from collections import defaultdict
@@ -207,6 +208,11 @@ class ClosedLoop:
         n = len(self.initial_cones_xyz)
         self.max_tilt_rad = np.zeros(n)
         self.touched = np.zeros(n, dtype=bool)
+        self._car_tree = int(m.body_treeid[self.world.chassis_body_id])
+        self._cones_awake_before = True
+        #: True when every cone was asleep at this control step and the last one: none
+        #: can have moved, tilted or been touched in between (contact wakes a cone)
+        self.cones_settled = False
         self._ego_geom = np.isin(m.geom_bodyid, self.world.ego_body_ids)
         self.log: dict[str, list[Any]] = defaultdict(list)
         self._wall_start = time.perf_counter()
@@ -408,27 +414,38 @@ class ClosedLoop:
         """Physics ticks until the next control period; ``tick_hooks`` run after each
         tick (sensors that must sample every physics step, e.g. the LiDAR's slices).
 
-        Without hooks the servo and drive are planned for the whole period
-        (:meth:`Actuation.plan`) and each run of equal controls is one
-        ``mj_step(..., nstep=k)`` call: the same numbers as tick by tick, bit for bit.
+        The servo and drive are planned for the whole period (:meth:`Actuation.plan`);
+        without hooks each run of equal controls is one ``mj_step(..., nstep=k)`` call:
+        the same numbers as tick by tick, bit for bit.
         """
         m, d = self.world.model, self.world.data
-        if self.tick_hooks:
-            for _ in range(self.control_ticks):
-                self.actuation.step()
-                mujoco.mj_step(m, d)
-                self.tick += 1
-                for hook in self.tick_hooks:
-                    hook()
-            return
+        controls, counts = self.actuation.plan(self.control_ticks)
         ids = self.actuation.actuator_ids
-        for ctrl, count in self.actuation.plan(self.control_ticks):
+        if self.tick_hooks:
+            for ctrl, count in zip(controls, counts, strict=True):
+                d.ctrl[ids] = ctrl
+                for _ in range(count):
+                    mujoco.mj_step(m, d)
+                    self.tick += 1
+                    for hook in self.tick_hooks:
+                        hook()
+            return
+        for ctrl, count in zip(controls, counts, strict=True):
             d.ctrl[ids] = ctrl
             mujoco.mj_step(m, d, count)
         self.tick += self.control_ticks
 
     def _watch_cones(self) -> None:
+        """Tilt and touch of the cones. A sleeping cone has not moved since it fell
+        asleep, so with every cone asleep now and at the last look there is nothing new.
+        """
         d = self.world.data
+        # Trees: the car and the cones (props have no joints).
+        awake = d.ntree_awake - int(d.tree_awake[self._car_tree]) > 0
+        self.cones_settled = not (awake or self._cones_awake_before)
+        self._cones_awake_before = awake
+        if self.cones_settled:
+            return
         if len(self.initial_cones_xyz):
             np.maximum(self.max_tilt_rad, self.world.cone_tilt_rad(), out=self.max_tilt_rad)
         if d.ncon:
@@ -445,7 +462,8 @@ class ClosedLoop:
         xy = self.path.xy_map_m
         if len(self.cone_map) == 0 or len(xy) < 2:
             return False
-        near_end = np.hypot(xy[-1, 0] - pose.x_m, xy[-1, 1] - pose.y_m) < 3.0
+        end_x, end_y = xy[-1].tolist()
+        near_end = math.hypot(end_x - pose.x_m, end_y - pose.y_m) < 3.0
         return bool(near_end and auto.speed_mps < 0.05 and speed < 0.2)
 
     def _log(self, est: Pose2D, speed: float, cmd: VehicleCommand) -> None:

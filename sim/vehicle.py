@@ -27,25 +27,23 @@ from sim.world import VehicleParams, World
 def ackermann_angles(steer_rad: float, wheelbase_m: float, track_m: float) -> tuple[float, float]:
     """Left and right front wheel angles (rad) for a bicycle-equivalent angle.
 
-    A positive angle turns left; the left wheel is then the inner one.
+    ``tan d_in/out = L / (R -/+ t/2)`` with ``R = L / tan d``, i.e.
+    ``tan d / (1 -/+ (t / 2L) tan d)`` (as :meth:`Actuation.plan`); a positive angle
+    turns left, and the left wheel is then the inner one.
     """
-    if abs(steer_rad) < 1e-9:
-        return 0.0, 0.0
-    radius_m = wheelbase_m / math.tan(steer_rad)  # signed, + = centre on the left
-    left = math.atan(wheelbase_m / (radius_m - track_m / 2.0))
-    right = math.atan(wheelbase_m / (radius_m + track_m / 2.0))
-    return left, right
+    tan_d = math.tan(steer_rad)
+    h = 0.5 * track_m / wheelbase_m
+    return math.atan(tan_d / (1.0 - h * tan_d)), math.atan(tan_d / (1.0 + h * tan_d))
 
 
 class Actuation:
     """Steering servo and drive for one vehicle in one world.
 
-    The servo and drive are plain-float state machines advanced once per physics tick.
-    :meth:`plan` advances them over a whole control period at once and returns the
-    controls of each tick, so the caller can hand runs of equal controls to
-    ``mujoco.mj_step(m, d, nstep=...)``; :meth:`step` is one tick of the same
-    arithmetic written straight into ``data.ctrl``. Both give the same numbers, bit for
-    bit (the tick times are accumulated by the same ``t += dt`` MuJoCo does).
+    The servo and drive are advanced a whole control period at a time: :meth:`plan`
+    returns the runs of equal controls over the next ticks, so the caller can hand each
+    run to ``mujoco.mj_step(m, d, nstep=...)``, or write them tick by tick when a sensor
+    must sample every tick; both paths see the same numbers, bit for bit. :meth:`step`
+    is a one-tick plan written straight into ``data.ctrl``.
 
     Args:
         world: the compiled world (ids resolved once here).
@@ -71,67 +69,67 @@ class Actuation:
         self._pending.append((now_s + self.params.steer_delay_s, float(cmd.steer_rad)))
         self._speed_target_mps = min(max(float(cmd.speed_mps), 0.0), self.params.max_speed_mps)
 
-    def _tick(self, now_s: float) -> tuple[float, float, float, float]:
-        """Advances servo and drive by one tick at time ``now_s``; returns the controls
-        (left, right steer angle in rad; left, right rear wheel speed in rad/s)."""
-        p, dt = self.params, self._dt_s
+    def plan(self, n_ticks: int) -> tuple[list[tuple[float, float, float, float]], list[int]]:
+        """Advances servo and drive over the next ``n_ticks`` physics ticks.
+
+        The tick times are ``data.time``, ``+ dt``, ... as MuJoCo will reach them. Per
+        tick: queued steering targets whose time has come apply; the angle moves towards
+        the target (clipped to the lock) by at most ``steer_rate * dt``; the speed
+        reference towards the target speed by at most ``accel * dt`` (``decel * dt``
+        braking). Written as a scalar loop: 25 ticks of a few float operations cost less
+        than the call overhead of the numpy operations that would vectorise them.
+
+        Returns:
+            ``(controls, counts)``: runs of equal controls, each ``(left, right steer
+            angle in rad, left, right rear wheel speed in rad/s)`` for ``data.ctrl
+            [actuator_ids]``, held for ``counts[i]`` ticks; the counts add up to
+            ``n_ticks``.
+        """
+        p = self.params
+        dt = self._dt_s
+        lock, max_step = p.steer_lock_rad, p.steer_rate_radps * dt
+        up, down = p.max_accel_mps2 * dt, p.max_decel_mps2 * dt
+        h = 0.5 * p.track_m / p.wheelbase_m
+        inv_r = 1.0 / p.wheel_radius_m
         pending = self._pending
-        while pending and pending[0][0] <= now_s + 1e-12:
-            self._steer_target_rad = pending.popleft()[1]
-        lock = p.steer_lock_rad
+        steer, speed, v_target = self.steer_rad, self.speed_ref_mps, self._speed_target_mps
         target = min(max(self._steer_target_rad, -lock), lock)
-        max_step = p.steer_rate_radps * dt
-        self.steer_rad += min(max(target - self.steer_rad, -max_step), max_step)
-        left, right = ackermann_angles(self.steer_rad, p.wheelbase_m, p.track_m)
-        dv = self._speed_target_mps - self.speed_ref_mps
-        self.speed_ref_mps += min(max(dv, -p.max_decel_mps2 * dt), p.max_accel_mps2 * dt)
-        # Electronic differential: each rear wheel at the speed of its own turn radius,
-        # v * (1 -/+ (t / 2) * tan(d) / L) for the left / right wheel.
-        yaw_per_m = math.tan(self.steer_rad) / p.wheelbase_m
-        omega = self.speed_ref_mps / p.wheel_radius_m
-        half_track = 0.5 * p.track_m
-        return (
-            left,
-            right,
-            omega * (1.0 - half_track * yaw_per_m),
-            omega * (1.0 + half_track * yaw_per_m),
-        )
+        controls: list[tuple[float, float, float, float]] = []
+        counts: list[int] = []
+        last: tuple[float, float] | None = None
+        t = float(self._data.time)
+        for _ in range(n_ticks):
+            while pending and pending[0][0] <= t + 1e-12:
+                self._steer_target_rad = pending.popleft()[1]
+                target = min(max(self._steer_target_rad, -lock), lock)
+            steer += min(max(target - steer, -max_step), max_step)
+            speed += min(max(v_target - speed, -down), up)
+            t += dt
+            if (steer, speed) == last:
+                counts[-1] += 1
+                continue
+            last = (steer, speed)
+            # Ackermann: tan d_in/out = tan d / (1 -/+ (t / 2L) tan d); the electronic
+            # differential runs each rear wheel at its own turn radius,
+            # v * (1 -/+ (t / 2) tan d / L).
+            tan_d = math.tan(steer)
+            omega = speed * inv_r
+            controls.append(
+                (
+                    math.atan(tan_d / (1.0 - h * tan_d)),
+                    math.atan(tan_d / (1.0 + h * tan_d)),
+                    omega * (1.0 - h * tan_d),
+                    omega * (1.0 + h * tan_d),
+                )
+            )
+            counts.append(1)
+        self.steer_rad, self.speed_ref_mps = steer, speed
+        return controls, counts
 
     def step(self) -> None:
         """Advances the servo and drive by one physics step and writes ``data.ctrl``."""
-        ctrl = self._tick(float(self._data.time))
-        self._data.ctrl[self.actuator_ids] = ctrl
-
-    def plan(self, n_ticks: int) -> list[tuple[tuple[float, float, float, float], int]]:
-        """Advances servo and drive over the next ``n_ticks`` physics ticks.
-
-        The tick times are ``data.time``, ``+ dt``, ... as MuJoCo will reach them, so the
-        result is what ``n_ticks`` calls of :meth:`step` would have written.
-
-        Returns:
-            Runs ``(controls, count)``: write ``controls`` to ``data.ctrl[actuator_ids]``
-            and step ``count`` ticks; the counts add up to ``n_ticks``.
-        """
-        runs: list[tuple[tuple[float, float, float, float], int]] = []
-        t = float(self._data.time)
-        dt = self._dt_s
-        lock = self.params.steer_lock_rad
-        for k in range(n_ticks):
-            ctrl = self._tick(t)
-            if runs and runs[-1][0] == ctrl:
-                runs[-1] = (ctrl, runs[-1][1] + 1)
-            else:
-                runs.append((ctrl, 1))
-            t += dt
-            settled = (
-                self.steer_rad == min(max(self._steer_target_rad, -lock), lock)
-                and self.speed_ref_mps == self._speed_target_mps
-                and not self._pending
-            )
-            if settled:  # every further tick adds exactly 0: the same controls
-                runs[-1] = (ctrl, runs[-1][1] + n_ticks - 1 - k)
-                break
-        return runs
+        controls, _ = self.plan(1)
+        self._data.ctrl[self.actuator_ids] = controls[0]
 
 
 def step_physics(world: World, actuation: Actuation) -> None:

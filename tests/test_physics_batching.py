@@ -33,16 +33,42 @@ def test_plan_ramps_and_delays_like_the_servo() -> None:
     loop = ClosedLoop(scenario, path, seed=0, control_rate_hz=20.0)
     act = Actuation(loop.world)
     act.command(VehicleCommand(steer_rad=0.3, speed_mps=5.0), now_s=0.0)
-    runs = act.plan(25)
-    assert sum(n for _, n in runs) == 25
+    controls, counts = act.plan(25)
+    assert sum(counts) == 25
     # The steering waits out the 0.05 s delay (25 ticks of 2 ms): still straight.
     assert act.steer_rad == 0.0
     # Speed ramps at 2.5 m/s^2: 25 * 2.5 * 0.002 = 0.125 m/s after the period.
     assert act.speed_ref_mps == pytest.approx(0.125)
     # Every tick the drive speed changes, so no two ticks share controls.
-    assert len(runs) == 25
+    assert len(controls) == len(counts) == 25
     # Plan assumes data.time advances by dt per tick; move it on as mj_step would.
     loop.world.data.time = 25 * 0.002
     act.plan(25)
     # Now the servo slews at 0.8 rad/s: 25 * 0.8 * 0.002 = 0.04 rad.
     assert act.steer_rad == pytest.approx(0.04)
+
+
+def test_plan_applies_a_target_mid_period_and_lands_on_it_exactly() -> None:
+    scenario, path = load_scenario("slalom_2")
+    loop = ClosedLoop(scenario, path, seed=0, control_rate_hz=20.0)
+    act = Actuation(loop.world)
+    act.command(VehicleCommand(steer_rad=0.01, speed_mps=0.0), now_s=0.0)
+    act.command(VehicleCommand(steer_rad=-0.6, speed_mps=0.0), now_s=0.02)
+    controls, counts = act.plan(40)
+    ctrl = np.repeat(np.array(controls), counts, axis=0)
+    # Ticks at t = 0, 2, ..., 78 ms. The first target (0.01 rad) applies at t = 50 ms,
+    # tick 25; the slew is 0.8 rad/s * 2 ms = 1.6 mrad per tick.
+    assert np.all(ctrl[:25, :2] == 0.0)
+    left = ctrl[25:, 0]
+    # Ackermann: the left wheel is the inner one on a left turn, so steers more.
+    assert np.all(left > ctrl[25:, 1]) and np.all(ctrl[25:, 1] > 0.0)
+    # 0.01 / 0.0016 = 6.25: ticks 25..30 slew, tick 31 lands on 0.01 and holds to 34.
+    # The second target (-0.6 rad, clipped to the 0.5 rad lock) applies at t = 70 ms,
+    # tick 35, and the angle goes down again by 5 steps.
+    assert act.steer_rad == pytest.approx(0.01 - 5 * 0.0016)
+    assert np.diff(left[:7]).min() > 0.0 and np.diff(left[9:]).max() < 0.0
+    assert np.count_nonzero(left == left[6]) == 4
+    # No speed command: the wheels stand still. Runs: 25 equal ticks, 6 slewing, the
+    # 4 at 0.01 rad (ticks 31..34), 5 slewing down.
+    assert np.all(ctrl[:, 2:] == 0.0)
+    assert counts == [25] + [1] * 6 + [4] + [1] * 5
