@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import mujoco
@@ -198,17 +198,18 @@ class World:
     lidar_site_id: int
     camera_site_id: int
     base_site_id: int
+    _velocity6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False)
 
     def vehicle_pose(self) -> Pose2D:
         """The true pose of ``base`` (rear-axle centre on the ground) in ``map``."""
-        xpos = self.data.site_xpos[self.base_site_id]
-        xmat = self.data.site_xmat[self.base_site_id].reshape(3, 3)
-        yaw = math.atan2(xmat[1, 0], xmat[0, 0])
-        return Pose2D(float(xpos[0]), float(xpos[1]), yaw, float(self.data.time))
+        x, y, _ = self.data.site_xpos[self.base_site_id].tolist()
+        xmat = self.data.site_xmat[self.base_site_id]  # row-major 3 x 3
+        yaw = math.atan2(float(xmat[3]), float(xmat[0]))
+        return Pose2D(x, y, yaw, float(self.data.time))
 
     def vehicle_speed_mps(self) -> float:
         """True forward speed of ``base`` (m/s, + forward)."""
-        vel = np.zeros(6)
+        vel = self._velocity6
         mujoco.mj_objectVelocity(
             self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.base_site_id, vel, 1
         )

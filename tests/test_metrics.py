@@ -69,3 +69,15 @@ def test_distance_to_polyline_and_length() -> None:
     # perpendicular 1 m; beyond the end by 2 m
     np.testing.assert_allclose(metrics.distance_to_polyline(pts, path), [1.0, 2.0])
     assert metrics.path_length_m(np.array([[0.0, 0.0, 0], [3.0, 4.0, 0]])) == 5.0
+
+
+def test_distance_to_polyline_equals_brute_force() -> None:
+    rng = np.random.default_rng(0)
+    # A wiggly path with uneven spacing (some segments 0 long) and points near and far.
+    path = np.cumsum(rng.normal(0.0, 1.0, (300, 2)) * rng.integers(0, 3, (300, 1)), axis=0)
+    pts = rng.uniform(path.min(0) - 20.0, path.max(0) + 20.0, (500, 2))
+    a, ab = path[:-1], np.diff(path, axis=0)
+    ap = pts[:, None, :] - a[None]
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    brute = np.linalg.norm(ap - t[..., None] * ab, axis=-1).min(axis=1)
+    np.testing.assert_allclose(metrics.distance_to_polyline(pts, path), brute, rtol=0, atol=1e-12)

@@ -38,27 +38,29 @@ class GroundTruthDetector:
     def __init__(self, world: World, config: GroundTruthDetectorConfig) -> None:
         self._world = world
         self.config = config
-        self._half_fov_rad = math.radians(config.fov_horizontal_deg) / 2.0
+        half_fov_rad = math.radians(config.fov_horizontal_deg) / 2.0
+        # Beyond 90 deg either side everything ahead is inside.
+        self._tan_half_fov = math.tan(half_fov_rad) if half_fov_rad < math.pi / 2 else 1e300
         self._geomid = np.zeros(1, dtype=np.int32)
 
     def visible_cones(self) -> np.ndarray:
         """Indices of the cones visible from the LiDAR site now."""
         w, m, d = self._world, self._world.model, self._world.data
         origin = d.site_xpos[w.lidar_site_id].copy()
-        R = d.site_xmat[w.lidar_site_id].reshape(3, 3)
-        targets = w.cone_positions_xyz()
-        targets[:, 2] += _PROBE_HEIGHT_M
+        vec = w.cone_positions_xyz()
+        vec[:, 2] += _PROBE_HEIGHT_M
+        vec -= origin
+        local = vec @ d.site_xmat[w.lidar_site_id].reshape(3, 3)  # rows: R.T @ v
+        x, y = local[:, 0], local[:, 1]
+        # Ahead, in range, and |atan2(y, x)| <= half the field of view (x > 0 here).
+        ok = (x > 0.0) & (np.abs(y) <= x * self._tan_half_fov)
+        ok &= x * x + y * y <= self.config.range_max_m**2
         visible = []
-        for i, target in enumerate(targets):
-            vec = target - origin
-            local = R.T @ vec
-            horiz = math.hypot(local[0], local[1])
-            if local[0] <= 0.0 or horiz > self.config.range_max_m:
-                continue
-            if abs(math.atan2(local[1], local[0])) > self._half_fov_rad:
-                continue
-            mujoco.mj_ray(m, d, origin, vec, WORLD_GEOMGROUP, 1, w.chassis_body_id, self._geomid)
-            if self._geomid[0] >= 0 and w.geom_cone_index[self._geomid[0]] == i:
+        geomid, cone_of_geom = self._geomid, w.geom_cone_index
+        for i in np.flatnonzero(ok).tolist():
+            # The first geom a ray from the LiDAR to the probe point hits must be the cone.
+            mujoco.mj_ray(m, d, origin, vec[i], WORLD_GEOMGROUP, 1, w.chassis_body_id, geomid)
+            if geomid[0] >= 0 and cone_of_geom[geomid[0]] == i:
                 visible.append(i)
         return np.array(visible, dtype=np.int64)
 
@@ -69,16 +71,10 @@ class GroundTruthDetector:
         idx = self.visible_cones()
         if idx.size == 0:
             return []
-        xy_map = w.cone_positions_xyz()[idx, :2]
-        xy_base = pose.transform_to_base(xy_map)
+        xy_base = pose.transform_to_base(w.cone_positions_xyz()[idx, :2])
         return [
-            ConeDetection(
-                xy_base_m=xy_base[k].copy(),
-                score=1.0,
-                t_s=pose.t_s,
-                range_m=float(np.hypot(*xy_base[k])),
-            )
-            for k in range(len(idx))
+            ConeDetection(xy_base_m=xy, score=1.0, t_s=pose.t_s, range_m=math.hypot(*xy))
+            for xy in xy_base
         ]
 
 

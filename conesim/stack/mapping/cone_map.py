@@ -69,13 +69,19 @@ def associate_new(
     """
     mapped = np.asarray(cones_xy_map_m, dtype=np.float64).reshape(-1, 2)
     candidates = np.asarray(candidates_xy_map_m, dtype=np.float64).reshape(-1, 2)
-    is_new = np.zeros(len(candidates), dtype=bool)
+    is_new = np.ones(len(candidates), dtype=bool)
+    if len(mapped) and len(candidates):
+        # Against the map at once (the usual case: every candidate a known cone) ...
+        rel = candidates[:, None, :] - mapped[None, :, :]
+        is_new = np.hypot(rel[..., 0], rel[..., 1]).min(axis=1) > radius_m
+    # ... then the rest in detection order against the batch's earlier new cones.
     accepted: list[np.ndarray] = []
-    for i, xy in enumerate(candidates):
-        known = np.vstack([mapped, *accepted]) if accepted else mapped
-        if len(known) == 0 or np.min(np.hypot(*(known - xy).T)) > radius_m:
-            is_new[i] = True
-            accepted.append(xy[None, :])
+    for i in np.flatnonzero(is_new):
+        xy = candidates[i]
+        if accepted and np.min(np.hypot(*(np.array(accepted) - xy).T)) <= radius_m:
+            is_new[i] = False
+        else:
+            accepted.append(xy)
     return is_new
 
 
@@ -108,14 +114,17 @@ class ConeMap:
         Returns:
             (K,) int64 map indices of the cones added by this call.
         """
-        self._last_added_from = np.zeros(0, dtype=np.int64)
+        none = np.zeros(0, dtype=np.int64)
+        self._last_added_from = none
         if len(detections) == 0:
-            return np.zeros(0, dtype=np.int64)
-        xy_base_m = np.array([np.asarray(d.xy_base_m, dtype=np.float64)[:2] for d in detections])
+            return none
+        xy_base_m = np.array([d.xy_base_m[:2] for d in detections], dtype=np.float64)
         xy_map_m = transform_detections(pose, xy_base_m)
         is_new = associate_new(self._xy_map_m, xy_map_m, self.config.association_radius_m)
-        first_index = len(self._xy_map_m)
         new = np.flatnonzero(is_new)
+        if len(new) == 0:  # the usual case: every detection a known cone
+            return none
+        first_index = len(self._xy_map_m)
         self._last_added_from = new
         self._xy_map_m = np.vstack([self._xy_map_m, xy_map_m[new]])
         self._first_seen_t_s = np.concatenate(
