@@ -121,7 +121,7 @@ from gymnasium import spaces
 
 from conesim import metrics
 from conesim.loop import ClosedLoop
-from conesim.msgs import Path2D, VehicleCommand, wrap_angle
+from conesim.msgs import Path2D, Pose2D, VehicleCommand, wrap_angle
 from conesim.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario, with_overrides
 
 CONTROL_RATE_HZ = 20.0
@@ -146,46 +146,43 @@ class RewardWeights:
 
 @dataclass
 class _PathCursor:
-    """The car's projection on one planned path: arc lengths and a forward index."""
+    """The car's projection on one planned path: arc lengths, segments and a forward
+    index (the segments are computed once per path, not per step)."""
 
     path: Path2D
     s_m: np.ndarray
+    seg_m: np.ndarray
+    seg_len2_m2: np.ndarray
     index: int = 0
 
     @classmethod
     def of(cls, path: Path2D) -> _PathCursor:
         xy = path.xy_map_m
-        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-        return cls(path=path, s_m=s)
+        seg = np.diff(xy, axis=0)
+        len2 = np.einsum("ij,ij->i", seg, seg)
+        s = np.concatenate([[0.0], np.cumsum(np.sqrt(len2))])
+        return cls(path=path, s_m=s, seg_m=seg, seg_len2_m2=np.maximum(len2, 1e-18))
 
+    def project(self, point_m: np.ndarray, lo: int, hi: int) -> tuple[int, float, float]:
+        """The nearest point of segments ``lo..hi-1`` to ``point_m`` (m, ``map``).
 
-def project_on_path(
-    xy_map_m: np.ndarray, s_m: np.ndarray, point_m: np.ndarray, lo: int, hi: int
-) -> tuple[int, float, float]:
-    """Nearest point of the polyline segments ``lo..hi-1`` to ``point_m``.
-
-    Args:
-        xy_map_m: (N, 2) path points (m), N >= 2.
-        s_m: (N,) their arc lengths (m).
-        point_m: (2,) the point (m).
-        lo, hi: segment range searched (0 <= lo < hi <= N - 1).
-
-    Returns:
-        ``(j, s, offset)``: the segment index, the arc length (m) of the foot point, and
-        the distance (m) from the foot to the point, + when the point is left of the
-        path (the sign of ``segment x (point - foot)``), - right.
-    """
-    p0 = xy_map_m[lo:hi]
-    d = xy_map_m[lo + 1 : hi + 1] - p0
-    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
-    rel = point_m - p0
-    t = np.clip(np.einsum("ij,ij->i", rel, d) / length2, 0.0, 1.0)
-    off = rel - t[:, None] * d
-    k = int(np.argmin(np.einsum("ij,ij->i", off, off)))
-    j = lo + k
-    s = float(s_m[j] + t[k] * (s_m[j + 1] - s_m[j]))
-    cross = d[k, 0] * off[k, 1] - d[k, 1] * off[k, 0]
-    return j, s, float(math.copysign(math.hypot(off[k, 0], off[k, 1]), cross))
+        Returns:
+            ``(j, s, offset)``: the segment index, the arc length (m) of the foot point,
+            and the distance (m) from the foot to the point, + when the point is left of
+            the path (the sign of ``segment x (point - foot)``), - right.
+        """
+        p0 = self.path.xy_map_m[lo:hi]
+        d = self.seg_m[lo:hi]
+        rel = point_m - p0
+        t = np.einsum("ij,ij->i", rel, d) / self.seg_len2_m2[lo:hi]
+        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
+        off = rel - t[:, None] * d
+        k = int(np.argmin(np.einsum("ij,ij->i", off, off)))
+        j = lo + k
+        s0, s1 = float(self.s_m[j]), float(self.s_m[j + 1])
+        ox, oy = float(off[k, 0]), float(off[k, 1])
+        cross = float(d[k, 0]) * oy - float(d[k, 1]) * ox
+        return j, s0 + float(t[k]) * (s1 - s0), math.copysign(math.hypot(ox, oy), cross)
 
 
 @dataclass
@@ -196,13 +193,15 @@ class _Episode:
     loop_seed: int
     steer_lock_rad: float
     x_ref_m: float
-    actions: list[np.ndarray] = field(default_factory=list)
+    actions: list[tuple[float, float]] = field(default_factory=list)
     cursor: _PathCursor | None = None
     prev_xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     prev_steer_cmd_rad: float = 0.0
     hit: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     passed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     cone_x_prev_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_hit: int = 0
+    n_passed: int = 0
     wrong_side: int = 0
     progress_m: float = 0.0
     s_prev_m: float = 0.0
@@ -278,7 +277,11 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         low, high = self._obs_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._ep: _Episode | None = None
-        self._steps_k = np.arange(1, self.n_path_points + 1, dtype=np.float64)
+        #: arc lengths of the observed path points ahead of the car's projection
+        self._steps_m = self.path_spacing_m * np.arange(1, self.n_path_points + 1, dtype=float)
+        self._obs_low = low.astype(np.float64)
+        self._obs_high = high.astype(np.float64)
+        self._obs_size = int(low.shape[0])
 
     # -- spaces ------------------------------------------------------------------------
     def _obs_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -319,7 +322,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             hit=np.zeros(n, dtype=bool),
             passed=np.zeros(n, dtype=bool),
         )
-        ep.cone_x_prev_m = self._cones_in_base(ep)[:, 0] - ep.x_ref_m
+        ep.cone_x_prev_m = self._cones_x_base(ep, loop.world.vehicle_pose())
         pose = loop.sense()
         ep.prev_xy_m = np.array([pose.x_m, pose.y_m])
         self._ep = ep
@@ -328,10 +331,11 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         if self._ep is None:
             raise RuntimeError("call reset() before step()")
         ep = self._ep
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
-        ep.actions.append(a.copy())
+        a0, a1 = np.asarray(action, dtype=np.float64).reshape(2).tolist()
+        a = (min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0))
+        ep.actions.append(a)
         loop = ep.loop
-        cmd = loop.control_step(self._residual(a) if self.residual else self._direct(a))
+        cmd = loop.control_step(self._residual(*a) if self.residual else self._direct(*a))
         obs, geo = self._observe()
         terms, reason = self._reward_and_end(ep, cmd, geo)
         reward = float(sum(terms.values()))
@@ -340,16 +344,18 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             info["metrics"] = loop.result().metrics
         return obs, reward, bool(reason), False, info
 
-    def _direct(self, a: np.ndarray) -> VehicleCommand:
+    def _direct(self, a_steer: float, a_speed: float) -> VehicleCommand:
         lock = self._ep.steer_lock_rad
         t_s = float(self._ep.loop.world.data.time)
-        speed = 0.5 * (float(a[1]) + 1.0) * self.max_speed_mps
-        return VehicleCommand(steer_rad=float(a[0]) * lock, speed_mps=speed, t_s=t_s)
+        speed = 0.5 * (a_speed + 1.0) * self.max_speed_mps
+        return VehicleCommand(steer_rad=a_steer * lock, speed_mps=speed, t_s=t_s)
 
-    def _residual(self, a: np.ndarray) -> Callable[[VehicleCommand], VehicleCommand]:
+    def _residual(
+        self, a_steer: float, a_speed: float
+    ) -> Callable[[VehicleCommand], VehicleCommand]:
         lock, v_max = self._ep.steer_lock_rad, self.max_speed_mps
-        d_steer = float(a[0]) * self.residual_steer_rad
-        d_speed = float(a[1]) * self.residual_speed_mps
+        d_steer = a_steer * self.residual_steer_rad
+        d_speed = a_speed * self.residual_speed_mps
 
         def correct(auto: VehicleCommand) -> VehicleCommand:
             return VehicleCommand(
@@ -369,10 +375,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             return None
         if ep.cursor is None or ep.cursor.path is not path:
             cur = _PathCursor.of(path)
-            n_seg = len(cur.s_m) - 1
-            cur.index, ep.s_prev_m, _ = project_on_path(
-                path.xy_map_m, cur.s_m, ep.prev_xy_m, 0, n_seg
-            )
+            cur.index, ep.s_prev_m, _ = cur.project(ep.prev_xy_m, 0, len(cur.s_m) - 1)
             ep.cursor = cur
         return ep.cursor
 
@@ -380,32 +383,33 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         ep = self._ep
         loop = ep.loop
         pose = loop.sense()
-        obs = np.zeros(self.observation_space.shape, dtype=np.float64)
+        obs = np.zeros(self._obs_size)
         obs[0] = loop.world.vehicle_speed_mps()
         obs[1] = loop.actuation.steer_rad
-        xy = np.array([pose.x_m, pose.y_m])
+        xy = np.array((pose.x_m, pose.y_m))
         c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        rot_T = np.array([[c, -s], [s, c]])  # row vectors: (xy_map - p) @ rot_T = xy_base
+        rot_T = np.array(((c, -s), (s, c)))  # row vectors: (xy_map - p) @ rot_T = xy_base
         geo = _Geometry(xy_m=xy)
         cur = self._cursor(ep)
         k0 = 4
         if cur is not None:
-            p, n_seg = cur.path.xy_map_m, len(cur.s_m) - 1
-            hi = int(np.searchsorted(cur.s_m, cur.s_m[cur.index] + _PATH_WINDOW_M)) + 1
-            j, geo.s_m, offset_m = project_on_path(p, cur.s_m, xy, cur.index, min(hi, n_seg))
+            p, s_m, n_seg = cur.path.xy_map_m, cur.s_m, len(cur.s_m) - 1
+            hi = int(s_m.searchsorted(s_m[cur.index] + _PATH_WINDOW_M)) + 1
+            j, geo.s_m, offset_m = cur.project(xy, cur.index, min(hi, n_seg))
             cur.index = j
             # As the controller's cross_track_error_m: + when the path is left of the car.
             geo.cte_m = -offset_m
-            geo.remaining_m = float(cur.s_m[-1] - geo.s_m)
-            tangent = math.atan2(p[j + 1, 1] - p[j, 1], p[j + 1, 0] - p[j, 0])
-            obs[2], obs[3] = geo.cte_m, wrap_angle(tangent - pose.yaw_rad)
-            s_pts = geo.s_m + self.path_spacing_m * self._steps_k
+            geo.remaining_m = float(s_m[-1]) - geo.s_m
+            dx, dy = cur.seg_m[j].tolist()
+            obs[2], obs[3] = geo.cte_m, wrap_angle(math.atan2(dy, dx) - pose.yaw_rad)
+            s_pts = self._steps_m + geo.s_m
             pts = np.empty((self.n_path_points, 2))
-            pts[:, 0] = np.interp(s_pts, cur.s_m, p[:, 0])
-            pts[:, 1] = np.interp(s_pts, cur.s_m, p[:, 1])
-            obs[k0 : k0 + 2 * self.n_path_points] = ((pts - xy) @ rot_T).ravel()
+            pts[:, 0] = np.interp(s_pts, s_m, p[:, 0])
+            pts[:, 1] = np.interp(s_pts, s_m, p[:, 1])
+            pts -= xy
+            obs[k0 : k0 + 2 * self.n_path_points] = (pts @ rot_T).ravel()
         self._observe_cones(obs, xy, rot_T, k0 + 2 * self.n_path_points)
-        np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+        np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
         return obs.astype(np.float32), geo
 
     def _observe_cones(self, obs: np.ndarray, xy: np.ndarray, rot_T: np.ndarray, k0: int) -> None:
@@ -413,16 +417,16 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         cones = loop.cone_map.cones_xy_map_m
         if len(cones) == 0 or self.n_cones == 0:
             return
-        xy_base = (cones - xy) @ rot_T
-        order = np.argsort((xy_base * xy_base).sum(axis=1), kind="stable")[: self.n_cones]
-        # Sides are in map order; a cone mapped after the last plan has none yet (0).
-        sides = np.zeros(len(cones))
-        n_sides = min(len(loop.path.cone_sides), len(cones))
-        sides[:n_sides] = loop.path.cone_sides[:n_sides]
+        cones -= xy
+        xy_base = cones @ rot_T
+        order = np.argsort(np.einsum("ij,ij->i", xy_base, xy_base), kind="stable")
+        order = order[: self.n_cones]
         n = len(order)
         rows = obs[k0 : k0 + 4 * n].reshape(n, 4)
         rows[:, :2] = xy_base[order]
-        rows[:, 2] = sides[order]
+        # Sides are in map order; a cone mapped after the last plan has none yet (0).
+        sides = loop.path.cone_sides
+        rows[:, 2] = [float(sides[i]) if i < len(sides) else 0.0 for i in order.tolist()]
         rows[:, 3] = 1.0
 
     # -- reward ------------------------------------------------------------------------
@@ -447,9 +451,10 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             "steer_rate": -w.steer_rate * steer_change**2,
         }
         reason = ""
-        if loop.done or (ep.passed.all() and geo.remaining_m < self.finish_distance_m):
+        all_passed = ep.n_passed == len(ep.passed)
+        if loop.done or (geo.remaining_m < self.finish_distance_m and all_passed):
             reason = "course_complete"
-        elif self.terminate_on_hit and ep.hit.any():
+        elif self.terminate_on_hit and ep.n_hit:
             reason = "cone_hit"
         elif abs(geo.cte_m) > self.max_cross_track_m:
             reason = "off_course"
@@ -459,7 +464,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         """Cones newly hit (as :func:`conesim.metrics.cones_hit`: touched, moved > 5 cm
         or tilted > 20 deg since the start)."""
         loop = ep.loop
-        if not len(ep.hit):
+        if not len(ep.hit) or loop.cones_settled:
             return 0
         moved = loop.world.data.xpos[loop.world.cone_body_ids, :2] - loop.initial_cones_xyz[:, :2]
         hit = (
@@ -468,27 +473,36 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             | ((moved * moved).sum(axis=1) > metrics.DISPLACED_M**2)
         )
         new = int(np.count_nonzero(hit & ~ep.hit))
-        ep.hit = hit
+        ep.hit |= hit  # once hit, hit (a cone pushed back under 5 cm stays counted)
+        ep.n_hit += new
         return new
 
-    def _cones_in_base(self, ep: _Episode) -> np.ndarray:
-        true = ep.loop.world.vehicle_pose()
-        c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
-        d = ep.loop.initial_cones_xyz[:, :2] - (true.x_m, true.y_m)
-        return d @ np.array([[c, -s], [s, c]])
+    @staticmethod
+    def _cones_x_base(ep: _Episode, pose: Pose2D) -> np.ndarray:
+        """The true cones' x (m) in ``base`` at ``pose``, from the middle of the car."""
+        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        x = (ep.loop.initial_cones_xyz[:, :2] - (pose.x_m, pose.y_m)) @ (c, s)
+        x -= ep.x_ref_m
+        return x
 
     def _passes(self, ep: _Episode) -> int:
         """Marks cones passed this step (x in ``base`` from > 0 to <= 0, |y| < 6 m, as
         :func:`conesim.metrics.sides_passed`); returns how many on the wrong side."""
-        rel = self._cones_in_base(ep)
-        x = rel[:, 0] - ep.x_ref_m
-        crossing = (ep.cone_x_prev_m > 0) & (x <= 0) & (np.abs(rel[:, 1]) < 6.0) & ~ep.passed
+        true = ep.loop.world.vehicle_pose()
+        x = self._cones_x_base(ep, true)
+        crossing = (ep.cone_x_prev_m > 0) & (x <= 0)
         ep.cone_x_prev_m = x
         if not crossing.any():
             return 0
-        idx = np.flatnonzero(crossing)
+        idx = np.flatnonzero(crossing & ~ep.passed)
+        c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
+        y = (ep.loop.initial_cones_xyz[idx, :2] - (true.x_m, true.y_m)) @ (-s, c)
+        idx, y = idx[np.abs(y) < 6.0], y[np.abs(y) < 6.0]
+        if len(idx) == 0:
+            return 0
         ep.passed[idx] = True
-        side = np.where(rel[idx, 1] > 0, 1, -1)
+        ep.n_passed += len(idx)
+        side = np.where(y > 0, 1, -1)
         loop = ep.loop
         planned = metrics.planned_sides(
             np.array(loop.map_truth_index, dtype=np.int64),
@@ -507,8 +521,8 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             "loop_seed": ep.loop_seed,
             "cross_track_error_m": float(cte_m),
             "progress_m": float(ep.progress_m),
-            "cones_hit": int(ep.hit.sum()),
-            "cones_passed": int(ep.passed.sum()),
+            "cones_hit": ep.n_hit,
+            "cones_passed": ep.n_passed,
             "wrong_side": int(ep.wrong_side),
             "course_complete": reason == "course_complete",
             "end_reason": reason,
@@ -552,9 +566,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             "kwargs": self._kwargs,
             "rng_state": None if rng is None else rng.bit_generator.state,
             "rng_seed": self._np_random_seed,
-            "episode": None
-            if self._ep is None
-            else (self._ep.loop_seed, [a.copy() for a in self._ep.actions]),
+            "episode": None if self._ep is None else (self._ep.loop_seed, list(self._ep.actions)),
         }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
