@@ -14,10 +14,15 @@ zero so the car stops ``stop_distance_m`` before the path end.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from conesim.msgs import Path2D, Pose2D, VehicleCommand, wrap_angle
+
+#: segments per step of the forward goal search (a slalom path has ~4 points per metre)
+_SEARCH_WINDOW_SEGMENTS = 64
 
 
 class PurePursuitConfig(BaseModel):
@@ -62,12 +67,14 @@ def pure_pursuit_steer(pose: Pose2D, target_xy_map_m: np.ndarray, wheelbase_m: f
         Bicycle steering angle (rad, + = left): ``atan(2 L sin(alpha) / Ld)``, ``alpha``
         the bearing of the target in ``base`` and ``Ld`` its distance; 0 at the target.
     """
-    x_m, y_m = pose.transform_to_base(np.asarray(target_xy_map_m, dtype=np.float64))[0]
-    distance_m = float(np.hypot(x_m, y_m))
+    tx, ty = np.asarray(target_xy_map_m, dtype=np.float64).reshape(2).tolist()
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    dx, dy = tx - pose.x_m, ty - pose.y_m
+    x_m, y_m = c * dx + s * dy, -s * dx + c * dy
+    distance_m = math.hypot(x_m, y_m)
     if distance_m < 1e-9:
         return 0.0
-    alpha_rad = np.arctan2(y_m, x_m)
-    return float(np.arctan(2.0 * wheelbase_m * np.sin(alpha_rad) / distance_m))
+    return math.atan(2.0 * wheelbase_m * math.sin(math.atan2(y_m, x_m)) / distance_m)
 
 
 def find_lookahead_point(
@@ -91,21 +98,28 @@ def find_lookahead_point(
         it is all outside (the car is far off the path), the nearest remaining point.
     """
     path = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
-    start = int(np.clip(start_index, 0, len(path) - 1))
+    start = min(max(int(start_index), 0), len(path) - 1)
     center = np.array([pose.x_m, pose.y_m])
-    p0 = path[start:-1]
-    d = path[start + 1 :] - p0
-    f = p0 - center
-    a = np.einsum("ij,ij->i", d, d)
-    b = 2.0 * np.einsum("ij,ij->i", f, d)
-    c = np.einsum("ij,ij->i", f, f) - lookahead_m**2
-    disc = b * b - 4.0 * a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t_exit = (-b + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
-    crossing = (disc >= 0.0) & (a > 0.0) & (t_exit >= 0.0) & (t_exit <= 1.0)
-    if np.any(crossing):
+    # The first exit crossing, searched in windows of segments forward from ``start``
+    # (the goal is usually within a few metres; the whole rest of the path is the
+    # fallback, so the result is the same as one search over all of it).
+    lo = start
+    while lo < len(path) - 1:
+        hi = min(lo + _SEARCH_WINDOW_SEGMENTS, len(path) - 1)
+        p0 = path[lo:hi]
+        d = path[lo + 1 : hi + 1] - p0
+        f = p0 - center
+        a = np.einsum("ij,ij->i", d, d)
+        b = 2.0 * np.einsum("ij,ij->i", f, d)
+        c = np.einsum("ij,ij->i", f, f) - lookahead_m**2
+        disc = b * b - 4.0 * a * c
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t_exit = (-b + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
+        crossing = (disc >= 0.0) & (a > 0.0) & (t_exit >= 0.0) & (t_exit <= 1.0)
         j = int(np.argmax(crossing))
-        return p0[j] + t_exit[j] * d[j], start + j
+        if crossing[j]:
+            return p0[j] + t_exit[j] * d[j], lo + j
+        lo = hi
     rest = path[start:]
     dist = np.hypot(rest[:, 0] - center[0], rest[:, 1] - center[1])
     if np.all(dist <= lookahead_m):
@@ -184,32 +198,42 @@ class PurePursuitController:
         self._curvature_1pm = path_curvature_1pm(xy, k)
         self._index = _nearest_on_segments(xy, np.array([pose.x_m, pose.y_m]))[0]
 
+    def _window_end(self) -> int:
+        """One past the last path point of the search window ahead of the index."""
+        s_window_m = self._s_m[self._index] + 2.0 * self.config.lookahead_max_m
+        return min(int(self._s_m.searchsorted(s_window_m)) + 2, len(self._s_m))
+
     def _advance_index(self, pose: Pose2D) -> None:
         """Moves the nearest-segment index forward within a window of the path."""
-        xy = self._path.xy_map_m
-        s_window_m = self._s_m[self._index] + 2.0 * self.config.lookahead_max_m
-        end = int(np.searchsorted(self._s_m, s_window_m)) + 2
-        window = xy[self._index : min(end, len(xy))]
+        window = self._path.xy_map_m[self._index : self._window_end()]
         if len(window) >= 2:
             self._index += _nearest_on_segments(window, np.array([pose.x_m, pose.y_m]))[0]
 
     def _speed_limit_mps(self, speed_mps: float, pose: Pose2D, lookahead_m: float) -> float:
         cfg = self.config
         xy = self._path.xy_map_m
-        j, t, _ = _nearest_on_segments(xy[self._index :], np.array([pose.x_m, pose.y_m]))
+        # The car's arc length: its nearest point in the window ahead of the index (not
+        # the whole rest of the path, which on a closed track passes the car again).
+        window = xy[self._index : self._window_end()]
+        if len(window) >= 2:
+            j, t, _ = _nearest_on_segments(window, np.array([pose.x_m, pose.y_m]))
+        else:
+            j, t = 0, 0.0
         i = self._index + j
         s_car_m = self._s_m[i] + t * (self._s_m[min(i + 1, len(xy) - 1)] - self._s_m[i])
         s_remaining_m = self._s_m[-1] - s_car_m
-        v_stop = np.sqrt(2.0 * cfg.max_decel_mps2 * max(s_remaining_m - cfg.stop_distance_m, 0.0))
+        v_stop = math.sqrt(2.0 * cfg.max_decel_mps2 * max(s_remaining_m - cfg.stop_distance_m, 0.0))
         preview_m = lookahead_m + speed_mps**2 / (2.0 * cfg.max_decel_mps2)
-        ahead = (self._s_m >= s_car_m) & (self._s_m <= s_car_m + preview_m)
-        kappa = self._curvature_1pm[ahead]
+        # Path points with s_car <= s <= s_car + preview (s is sorted).
+        lo = int(self._s_m.searchsorted(s_car_m, side="left"))
+        hi = int(self._s_m.searchsorted(s_car_m + preview_m, side="right"))
+        kappa = self._curvature_1pm[lo:hi]
         if len(kappa) == 0:
             return float(v_stop)
-        v_curve = np.sqrt(cfg.max_lateral_accel_mps2 / np.maximum(kappa, 1e-9))
-        ds_m = self._s_m[ahead] - s_car_m
-        v_now = np.sqrt(v_curve**2 + 2.0 * cfg.max_decel_mps2 * ds_m)
-        return float(min(v_stop, np.min(v_now)))
+        v_curve2 = cfg.max_lateral_accel_mps2 / np.maximum(kappa, 1e-9)
+        ds_m = self._s_m[lo:hi] - s_car_m
+        v_now = np.sqrt(v_curve2 + 2.0 * cfg.max_decel_mps2 * ds_m)
+        return float(min(v_stop, float(v_now.min())))
 
     def step(
         self, pose: Pose2D, speed_mps: float, path: Path2D, target_speed_mps: float, t_s: float
@@ -233,23 +257,15 @@ class PurePursuitController:
             self._set_path(path, pose)
         else:
             self._advance_index(pose)
-        lookahead_m = float(
-            np.clip(
-                cfg.lookahead_gain_s * abs(speed_mps) + cfg.lookahead_min_m,
-                cfg.lookahead_min_m,
-                cfg.lookahead_max_m,
-            )
+        lookahead_m = min(
+            max(cfg.lookahead_gain_s * abs(speed_mps) + cfg.lookahead_min_m, cfg.lookahead_min_m),
+            cfg.lookahead_max_m,
         )
         target, _ = find_lookahead_point(path.xy_map_m, pose, lookahead_m, self._index)
         self.last_target_xy_map_m = target
         self.last_lookahead_m = lookahead_m
-        steer_rad = float(
-            np.clip(
-                pure_pursuit_steer(pose, target, cfg.wheelbase_m),
-                -cfg.max_steer_rad,
-                cfg.max_steer_rad,
-            )
-        )
+        steer = pure_pursuit_steer(pose, target, cfg.wheelbase_m)
+        steer_rad = min(max(steer, -cfg.max_steer_rad), cfg.max_steer_rad)
         speed = min(max(target_speed_mps, 0.0), self._speed_limit_mps(speed_mps, pose, lookahead_m))
         return VehicleCommand(steer_rad=steer_rad, speed_mps=float(speed), t_s=t_s)
 
