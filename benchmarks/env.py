@@ -15,6 +15,13 @@ reported separately) and prints a table per configuration:
 Target (issue 6): >= 1,000 steps/s with ground-truth perception. The machine's other load
 shows in wall time; the CPU-time column (``time.process_time``) is the rate this process
 got per second of its own CPU.
+
+On these shared machines the same code runs up to ~1.8x faster or slower from one minute
+to the next, so the table also measures, before and after the env runs, the bare physics
+of the same world on the same core: ``mj_step(m, d, 25)`` in a tight loop (the car on a
+gentle circle clear of the cones). ``physics_ceiling_steps_per_s`` is the env step rate
+if everything but MuJoCo were free; ``of_ceiling`` is the env's share of it, the figure
+to compare across runs.
 """
 
 from __future__ import annotations
@@ -41,6 +48,27 @@ def pursuit_action(obs: np.ndarray, max_speed_mps: float, speed_mps: float) -> n
     return np.array(
         [np.clip(steer / 0.5, -1, 1), 2.0 * speed_mps / max_speed_mps - 1.0], dtype=np.float32
     )
+
+
+def bare_physics_us_per_tick(scenario: str, ticks: int = 2500) -> float:
+    """Microseconds per ``mj_step`` of the scenario's world, batched 25 ticks per call."""
+    import mujoco
+
+    env = SlalomEnv(scenario=scenario)
+    env.reset(seed=0)
+    world = env._ep.loop.world
+    m, d = world.model, mujoco.MjData(world.model)
+    ids = env._ep.loop.actuation.actuator_ids
+    # 0.1 rad left (a 21 m circle, clear of the slalom line), 8 m/s on the rear wheels.
+    d.ctrl[ids] = (0.1, 0.1, 8.0 / 0.288, 8.0 / 0.288)
+    mujoco.mj_step(m, d, 500)  # 1 s: up to speed, cones asleep
+    best = math.inf
+    for _ in range(5):
+        t0 = time.perf_counter()
+        mujoco.mj_step(m, d, ticks)
+        best = min(best, (time.perf_counter() - t0) / ticks)
+    env.close()
+    return 1e6 * best
 
 
 def run_config(env: SlalomEnv, residual: bool, total_steps: int) -> dict[str, float]:
@@ -92,6 +120,7 @@ def main() -> None:
 
     configs = [("ground_truth", False), ("ground_truth", True), ("full", False)]
     results: list[tuple[str, dict[str, float] | str]] = []
+    tick_us = [bare_physics_us_per_tick(args.scenario)]
     for perception, residual in configs:
         label = f"{perception} / {'residual' if residual else 'direct'}"
         try:
@@ -99,6 +128,13 @@ def main() -> None:
             results.append((label, run_config(env, residual, args.steps)))
         except Exception as e:  # noqa: BLE001 - a missing stack is reported, not fatal
             results.append((label, f"not available: {type(e).__name__}: {e}"[:160]))
+    tick_us.append(bare_physics_us_per_tick(args.scenario))
+    ceiling = 1e6 / (25 * statistics.mean(tick_us))
+    for _, r in results:
+        if isinstance(r, dict):
+            r["physics_us_per_tick_bare"] = statistics.mean(tick_us)
+            r["physics_ceiling_steps_per_s"] = ceiling
+            r["of_ceiling"] = r["steps_per_s"] / ceiling
     keys = sorted({k for _, r in results if isinstance(r, dict) for k in r})
     table = Table(title=f"conesim/Slalom-v0 on one core ({args.scenario}, 20 Hz, 25 ticks/step)")
     table.add_column("metric (stage times: ms per env step)", no_wrap=True)
@@ -109,6 +145,7 @@ def main() -> None:
         for _, r in results:
             v = r.get(k) if isinstance(r, dict) else None
             whole = "steps_per" in k or k in ("steps", "episodes")
+            whole = whole or k == "physics_ceiling_steps_per_s"
             row.append("" if v is None else (f"{v:.0f}" if whole else f"{v:.3f}"))
         table.add_row(k, *row)
     console = Console()

@@ -84,7 +84,7 @@ run``). The env never truncates: the registered ``TimeLimit`` does (800 steps = 
 |---|---|---|
 | ``scenario`` | ``"slalom_10"`` | scenario name or TOML path, or a :class:`Scenario` |
 | ``scenario_path`` | ``None`` | the file of a :class:`Scenario` (track CSVs are relative) |
-| ``perception`` | ``"ground_truth"`` | the detector; ``"full"``: LiDAR + camera + CNN (~15x |
+| ``perception`` | ``"ground_truth"`` | the detector; ``"full"``: LiDAR + camera + CNN (~20x |
 | | | slower); ``None``: the scenario's own |
 | ``estimation`` | ``None`` | override the scenario's |
 | ``residual`` | ``False`` | actions correct pure pursuit's command |
