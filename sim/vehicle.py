@@ -28,7 +28,7 @@ def ackermann_angles(steer_rad: float, wheelbase_m: float, track_m: float) -> tu
     """Left and right front wheel angles (rad) for a bicycle-equivalent angle.
 
     ``tan d_in/out = L / (R -/+ t/2)`` with ``R = L / tan d``, i.e.
-    ``tan d / (1 -/+ (t / 2L) tan d)`` (as :meth:`Actuation.plan`); a positive angle
+    ``tan d / (1 -/+ (t / 2L) tan d)``; a positive angle
     turns left, and the left wheel is then the inner one.
     """
     tan_d = math.tan(steer_rad)
@@ -109,19 +109,12 @@ class Actuation:
                 counts[-1] += 1
                 continue
             last = (steer, speed)
-            # Ackermann: tan d_in/out = tan d / (1 -/+ (t / 2L) tan d); the electronic
-            # differential runs each rear wheel at its own turn radius,
-            # v * (1 -/+ (t / 2) tan d / L).
+            left, right = ackermann_angles(steer, p.wheelbase_m, p.track_m)
+            # Electronic differential: each rear wheel at the speed of its own turn
+            # radius, v * (1 -/+ (t / 2) tan d / L).
             tan_d = math.tan(steer)
             omega = speed * inv_r
-            controls.append(
-                (
-                    math.atan(tan_d / (1.0 - h * tan_d)),
-                    math.atan(tan_d / (1.0 + h * tan_d)),
-                    omega * (1.0 - h * tan_d),
-                    omega * (1.0 + h * tan_d),
-                )
-            )
+            controls.append((left, right, omega * (1.0 - h * tan_d), omega * (1.0 + h * tan_d)))
             counts.append(1)
         self.steer_rad, self.speed_ref_mps = steer, speed
         return controls, counts
