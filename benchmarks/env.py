@@ -60,7 +60,8 @@ def bare_physics_us_per_tick(scenario: str, ticks: int = 2500) -> float:
     m, d = world.model, mujoco.MjData(world.model)
     ids = env._ep.loop.actuation.actuator_ids
     # 0.1 rad left (a 21 m circle, clear of the slalom line), 8 m/s on the rear wheels.
-    d.ctrl[ids] = (0.1, 0.1, 8.0 / 0.288, 8.0 / 0.288)
+    omega = 8.0 / world.vehicle.wheel_radius_m
+    d.ctrl[ids] = (0.1, 0.1, omega, omega)
     mujoco.mj_step(m, d, 500)  # 1 s: up to speed, cones asleep
     best = math.inf
     for _ in range(5):

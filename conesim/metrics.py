@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 DISPLACED_M = 0.05
+#: a cone counts as passed when it goes behind the car within this distance sideways (m)
+PASS_LATERAL_M = 6.0
 TILTED_RAD = np.deg2rad(20.0)
 
 
@@ -66,7 +68,7 @@ def sides_passed(traj: np.ndarray, cones_xy_m: np.ndarray, x_ref_m: float = 0.0)
         return out
     rel = cones_in_base(traj, cones_xy_m)
     x = rel[..., 0] - x_ref_m
-    crossing = (x[:-1] > 0) & (x[1:] <= 0) & (np.abs(rel[1:, :, 1]) < 6.0)
+    crossing = (x[:-1] > 0) & (x[1:] <= 0) & (np.abs(rel[1:, :, 1]) < PASS_LATERAL_M)
     for i in range(len(cones_xy_m)):
         hits = np.flatnonzero(crossing[:, i])
         if hits.size:

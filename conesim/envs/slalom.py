@@ -497,7 +497,8 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         idx = np.flatnonzero(crossing & ~ep.passed)
         c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
         y = (ep.loop.initial_cones_xyz[idx, :2] - (true.x_m, true.y_m)) @ (-s, c)
-        idx, y = idx[np.abs(y) < 6.0], y[np.abs(y) < 6.0]
+        near = np.abs(y) < metrics.PASS_LATERAL_M
+        idx, y = idx[near], y[near]
         if len(idx) == 0:
             return 0
         ep.passed[idx] = True
