@@ -98,7 +98,8 @@ class Actuation:
         counts: list[int] = []
         last: tuple[float, float] | None = None
         t = float(self._data.time)
-        for _ in range(n_ticks):
+        t_last = t + (n_ticks - 1) * dt  # the period's last tick
+        for i in range(n_ticks):
             while pending and pending[0][0] <= t + 1e-12:
                 self._steer_target_rad = pending.popleft()[1]
                 target = min(max(self._steer_target_rad, -lock), lock)
@@ -107,6 +108,18 @@ class Actuation:
             t += dt
             if (steer, speed) == last:
                 counts[-1] += 1
+                # A fixed point of both updates (the next tick adds nothing) with no
+                # target due by the period's last tick (a margin far above the rounding
+                # of the summed ``t``; a command's target, due one delay after it, is
+                # due at the next period's first tick): the remaining ticks repeat this
+                # run, bit for bit.
+                if (
+                    (not pending or pending[0][0] > t_last + 1e-9)
+                    and steer + min(max(target - steer, -max_step), max_step) == steer
+                    and speed + min(max(v_target - speed, -down), up) == speed
+                ):
+                    counts[-1] += n_ticks - 1 - i
+                    break
                 continue
             last = (steer, speed)
             left, right = ackermann_angles(steer, p.wheelbase_m, p.track_m)

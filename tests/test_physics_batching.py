@@ -72,3 +72,32 @@ def test_plan_applies_a_target_mid_period_and_lands_on_it_exactly() -> None:
     # 4 at 0.01 rad (ticks 31..34), 5 slewing down.
     assert np.all(ctrl[:, 2:] == 0.0)
     assert counts == [25] + [1] * 6 + [4] + [1] * 5
+
+
+def test_plan_of_a_period_equals_tick_by_tick_plans_bit_for_bit() -> None:
+    # plan(25) stops its loop early once the servo and drive are settled; 25 one-tick
+    # plans never do. Commands: accelerate and steer, hold (settles mid-period), brake,
+    # a target due right at a period end.
+    scenario, path = load_scenario("slalom_2")
+    loop = ClosedLoop(scenario, path, seed=0, control_rate_hz=20.0)
+    d = loop.world.data
+    whole, single = Actuation(loop.world), Actuation(loop.world)
+    commands = [(0.004, 0.01), (0.004, 0.01), (0.0, 0.0), (-0.3, 3.0), (-0.3, 3.0)] * 3
+    runs = []
+    for k, (steer, speed) in enumerate(commands):
+        t0 = k * 25 * 0.002
+        for act in (whole, single):
+            act.command(VehicleCommand(steer_rad=steer, speed_mps=speed), now_s=t0)
+        d.time = t0
+        controls, counts = whole.plan(25)
+        runs.append(counts)
+        expected = []
+        for i in range(25):
+            d.time = t0 + i * 0.002
+            expected.append(single.plan(1)[0][0])
+        assert np.array_equal(np.repeat(np.array(controls), counts, axis=0), expected)
+        assert (whole.steer_rad, whole.speed_ref_mps) == (single.steer_rad, single.speed_ref_mps)
+    # Period 1: the drive settled at 0.01 m/s in period 0 (2 ticks of 5 mm/s); the
+    # servo slews to 0.004 rad in 3 ticks (0.0016, 0.0032, 0.004) and holds for the
+    # other 22: runs of 1, 1, 23. The 4th tick repeats the 3rd; the loop stops there.
+    assert runs[1] == [1, 1, 23]
