@@ -9,12 +9,22 @@ attached per cone and one prop spec per prop, each with its own name prefix.
 Geom conventions (see ``assets/*/README.md``): group 0 = world geometry that is both seen
 and collides (what the LiDAR hits); the ego vehicle's geoms are in groups 2 (visual) and
 3 (collision). ``geom_user[:, 0]`` is the LiDAR reflectivity 0-255.
+
+Two models of one world: the *physics* model (``World.model``) leaves out the ego
+vehicle's visual geoms, which nothing but a drawing needs -- no collision, no mass, in
+no sensor's view: the LiDAR casts against group 0 only and the front camera, looking
+ahead from the roof, sees none of them (its frames are equal pixel for pixel, tested).
+They cost a tenth of every physics step in collision broadphase and kinematics. The
+*render* model (``World.render_model``) has them, compiled on first use, for the chase
+camera and the 3D viewers; it has the physics model's bodies, joints, cameras and sites,
+id for id (geom ids differ).
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -198,7 +208,46 @@ class World:
     lidar_site_id: int
     camera_site_id: int
     base_site_id: int
+    #: compiles the render model; None: the physics model is drawn as it is
+    render_source: Callable[[], mujoco.MjModel] | None = field(default=None, repr=False)
     _velocity6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False)
+    _render: tuple[mujoco.MjModel, mujoco.MjData] | None = field(default=None, repr=False)
+
+    @property
+    def render_model(self) -> mujoco.MjModel:
+        """The model to draw: the physics model plus the ego vehicle's visual geoms,
+        compiled on first use. Body, joint, camera and site ids are the physics
+        model's; geom ids are not."""
+        return self._render_pair()[0]
+
+    def render_data(self) -> mujoco.MjData:
+        """The render model's data at the physics state now (positions, cameras and
+        lights; no dynamics)."""
+        m, d = self._render_pair()
+        if d is self.data:
+            return d
+        d.time = self.data.time
+        d.qpos[:] = self.data.qpos
+        d.mocap_pos[:] = self.data.mocap_pos
+        d.mocap_quat[:] = self.data.mocap_quat
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)  # subtree centres of mass, for tracking cameras
+        mujoco.mj_camlight(m, d)
+        return d
+
+    def _render_pair(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        if self._render is None:
+            if self.render_source is None:
+                self._render = (self.model, self.data)
+            else:
+                m = self.render_source()
+                ours = self.model
+                for n in ("nbody", "njnt", "nq", "nv", "ncam", "nsite", "nlight", "nmocap"):
+                    a, b = getattr(m, n), getattr(ours, n)
+                    if a != b:
+                        raise RuntimeError(f"render model: {n} {a} != physics model's {b}")
+                self._render = (m, mujoco.MjData(m))
+        return self._render
 
     def vehicle_pose(self) -> Pose2D:
         """The true pose of ``base`` (rear-axle centre on the ground) in ``map``."""
@@ -237,9 +286,19 @@ def build_spec(
     props: Sequence[Placement],
     lighting: LightingConfig,
     physics: PhysicsConfig,
+    visuals: bool = False,
 ) -> mujoco.MjSpec:
-    """Builds the world's MjSpec (not compiled)."""
+    """Builds the world's MjSpec (not compiled).
+
+    Args:
+        visuals: keep the ego vehicle's visual geoms (the render model); without them
+            (the default) it is the physics model.
+    """
     spec = mujoco.MjSpec.from_file(str(ASSET_DIR / "erod" / "model.xml"))
+    if not visuals:
+        for g in spec.body("erod").find_all(mujoco.mjtObj.mjOBJ_GEOM):
+            if g.contype == 0 and g.conaffinity == 0:
+                spec.delete(g)
     spec.option.timestep = physics.timestep_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     # Resting cones sleep (their islands drop out of the solver) and wake on contact:
@@ -284,8 +343,8 @@ def build_world(
         lighting: sun and ambient.
         physics: time step.
     """
-    spec = build_spec(cones, props, lighting or LightingConfig(), physics or PhysicsConfig())
-    model = spec.compile()
+    args = (list(cones), list(props), lighting or LightingConfig(), physics or PhysicsConfig())
+    model = build_spec(*args).compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     chassis = model.body("erod").id
@@ -318,4 +377,11 @@ def build_world(
         lidar_site_id=model.site("lidar").id,
         camera_site_id=model.site("camera").id,
         base_site_id=model.site("base").id,
+        render_source=functools.partial(_compile_render_model, *args),
     )
+
+
+def _compile_render_model(
+    cones: list[Placement], props: list[Placement], lighting: LightingConfig, physics: PhysicsConfig
+) -> mujoco.MjModel:
+    return build_spec(cones, props, lighting, physics, visuals=True).compile()

@@ -539,7 +539,8 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             return None
         import mujoco  # the renderer only exists once render() is called
 
-        model = self._ep.loop.world.model
+        world = self._ep.loop.world
+        model = world.render_model  # the physics model has no car to look at
         if self._renderer is None or self._renderer_model is not model:
             self._close_renderer()
             h, w = self._render_hw
@@ -547,7 +548,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             model.vis.global_.offwidth = max(model.vis.global_.offwidth, w)
             self._renderer = mujoco.Renderer(model, height=h, width=w)
             self._renderer_model = model
-        self._renderer.update_scene(self._ep.loop.world.data, camera="chase")
+        self._renderer.update_scene(world.render_data(), camera="chase")
         return self._renderer.render().copy()
 
     def _close_renderer(self) -> None:

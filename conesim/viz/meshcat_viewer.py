@@ -188,7 +188,9 @@ class _Scene:
     # -- static world ------------------------------------------------------------
     def draw_static(self, loop) -> None:
         w = loop.world
-        m, d = w.model, w.data
+        # Meshes from the render model (the physics model has no car body to draw);
+        # poses from the physics data, body for body.
+        m, d = w.render_model, w.data
         self.vis.delete()
         self.vis["/Grid"].set_property("visible", False)
         self.vis["/Axes"].set_property("visible", False)
