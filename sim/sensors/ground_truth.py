@@ -45,9 +45,14 @@ class GroundTruthDetector:
 
     def visible_cones(self) -> np.ndarray:
         """Indices of the cones visible from the LiDAR site now."""
+        return self._visible()[0]
+
+    def _visible(self) -> tuple[np.ndarray, np.ndarray]:
+        """The visible cones' indices and all cones' true positions (N, 2) in ``map``."""
         w, m, d = self._world, self._world.model, self._world.data
+        vec = d.xpos[w.cone_body_ids]  # a copy (fancy indexing)
+        cones_xy = vec[:, :2].copy()
         origin = d.site_xpos[w.lidar_site_id].copy()
-        vec = w.cone_positions_xyz()
         vec[:, 2] += _PROBE_HEIGHT_M
         vec -= origin
         local = vec @ d.site_xmat[w.lidar_site_id].reshape(3, 3)  # rows: R.T @ v
@@ -62,19 +67,19 @@ class GroundTruthDetector:
             mujoco.mj_ray(m, d, origin, vec[i], WORLD_GEOMGROUP, 1, w.chassis_body_id, geomid)
             if geomid[0] >= 0 and cone_of_geom[geomid[0]] == i:
                 visible.append(i)
-        return np.array(visible, dtype=np.int64)
+        return np.array(visible, dtype=np.int64), cones_xy
 
     def detect(self) -> list[ConeDetection]:
         """Detections of the visible cones, base centre in ``base``."""
-        w = self._world
-        pose = w.vehicle_pose()
-        idx = self.visible_cones()
+        idx, cones = self._visible()
         if idx.size == 0:
             return []
-        xy_base = pose.transform_to_base(w.cone_positions_xyz()[idx, :2])
+        pose = self._world.vehicle_pose()
+        xy_base = pose.transform_to_base(cones[idx])
+        t_s = pose.t_s
         return [
-            ConeDetection(xy_base_m=xy, score=1.0, t_s=pose.t_s, range_m=math.hypot(*xy))
-            for xy in xy_base
+            ConeDetection(xy_base_m=xy, score=1.0, t_s=t_s, range_m=math.hypot(bx, by))
+            for xy, (bx, by) in zip(xy_base, xy_base.tolist(), strict=True)
         ]
 
 
