@@ -1,0 +1,129 @@
+"""Env steps per second of this checkout against earlier revisions, side by side.
+
+    python benchmarks/env_ab.py REV [REV ...] [--rounds 3] [--steps 1500] [--core 1]
+
+The machine's speed drifts by up to ~1.8x from one minute to the next, so absolute rates
+from different runs don't compare; rates measured in turns do. Each REV is checked out
+into a temporary ``git worktree``; each round then runs every code once, in turn, as its
+own process pinned to one core (``PYTHONPATH`` = that checkout): ``conesim/Slalom-v0``
+on ``--scenario`` with ground-truth perception, driven by ``benchmarks/env.py``'s
+scripted pure pursuit (the same function, sent to every process), whole episodes, resets
+excluded. The table gives each code's rates and its median ratio to this checkout's rate
+in the same round.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from env import pursuit_action  # noqa: E402  (benchmarks/ is not a package)
+
+_CHILD = """
+import math, os, sys, time
+import numpy as np
+os.sched_setaffinity(0, {{{core}}}) if {core} >= 0 else None
+import conesim
+from conesim.envs.slalom import SlalomEnv
+assert conesim.__file__.startswith({root!r}), conesim.__file__
+{policy}
+env = SlalomEnv(scenario={scenario!r}, perception="ground_truth")
+speed = env.scenario.vehicle.target_speed_mps
+steps, wall_s, seed = 0, 0.0, 0
+obs, _ = env.reset(seed=seed)
+while steps < {steps}:
+    a = pursuit_action(obs, env.max_speed_mps, speed)
+    t0 = time.perf_counter()
+    obs, _, term, _, _ = env.step(a)
+    wall_s += time.perf_counter() - t0
+    steps += 1
+    if term:
+        seed += 1
+        obs, _ = env.reset(seed=seed)
+print(steps / wall_s)
+"""
+
+
+def _git(root: Path, *args: str) -> str:
+    out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "git failed")
+    return out.stdout.strip()
+
+
+def _rate(root: Path, args: argparse.Namespace) -> float:
+    code = _CHILD.format(
+        core=args.core,
+        root=str(root),
+        policy=inspect.getsource(pursuit_action),
+        scenario=args.scenario,
+        steps=args.steps,
+    )
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"{root}: {out.stderr.strip().splitlines()[-1]}")
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("revs", nargs="+", help="git revisions to compare against")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=1500, help="env steps per process")
+    ap.add_argument("--scenario", default="slalom_10")
+    ap.add_argument("--core", type=int, default=1, help="CPU core to pin to (-1: no pinning)")
+    args = ap.parse_args()
+    root = Path(_git(HERE, "rev-parse", "--show-toplevel"))
+    codes: list[tuple[str, Path]] = [("this checkout", root)]
+    made: list[Path] = []
+    try:
+        for rev in args.revs:
+            try:
+                sha = _git(root, "rev-parse", "--verify", "--short", f"{rev}^{{commit}}")
+            except RuntimeError:
+                print(f"env_ab.py: unknown git revision {rev!r}", file=sys.stderr)
+                return 2
+            tree = Path(tempfile.mkdtemp(prefix=f"conesim-{sha}-"))
+            _git(root, "worktree", "add", "--detach", str(tree), sha)
+            made.append(tree)
+            codes.append((sha, tree))
+        rates: dict[str, list[float]] = {label: [] for label, _ in codes}
+        for r in range(args.rounds):
+            for label, tree in codes:
+                rates[label].append(_rate(tree, args))
+                print(f"round {r + 1}: {label} {rates[label][-1]:.0f} steps/s", flush=True)
+    finally:
+        for tree in made:
+            _git(root, "worktree", "remove", "--force", str(tree))
+    from rich.console import Console
+    from rich.table import Table
+
+    ours = rates["this checkout"]
+    table = Table(
+        title=f"conesim/Slalom-v0, ground truth, {args.scenario}, {args.steps} steps x "
+        f"{args.rounds} rounds, in turns on core {args.core}"
+    )
+    for col in ("code", "steps/s per round", "median", "this checkout / it (median)"):
+        table.add_column(col, justify="right")
+    for label, rs in rates.items():
+        ratio = statistics.median(o / x for o, x in zip(ours, rs, strict=True))
+        table.add_row(
+            label, ", ".join(f"{x:.0f}" for x in rs), f"{statistics.median(rs):.0f}", f"{ratio:.2f}"
+        )
+    Console().print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
