@@ -30,7 +30,8 @@ from env import pursuit_action  # noqa: E402  (benchmarks/ is not a package)
 _CHILD = """
 import math, os, sys, time
 import numpy as np
-os.sched_setaffinity(0, {{{core}}}) if {core} >= 0 else None
+if {core} >= 0:
+    os.sched_setaffinity(0, {{{core}}})
 import conesim
 from conesim.envs.slalom import SlalomEnv
 assert conesim.__file__.startswith({root!r}), conesim.__file__

@@ -110,9 +110,9 @@ class Actuation:
                 counts[-1] += 1
                 # A fixed point of both updates (the next tick adds nothing) with no
                 # target due by the period's last tick (a margin far above the rounding
-                # of the summed ``t``; a command's target, due one delay after it, is
-                # due at the next period's first tick): the remaining ticks repeat this
-                # run, bit for bit.
+                # of the summed ``t``; with the eRod's 50 ms delay at 20 Hz, a command's
+                # target falls due at the next period's first tick): the remaining
+                # ticks repeat this run, bit for bit.
                 if (
                     (not pending or pending[0][0] > t_last + 1e-9)
                     and steer + min(max(target - steer, -max_step), max_step) == steer
