@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from conesim.msgs import Path2D, Pose2D, VehicleCommand, wrap_angle
+from conesim.stack.vehicle_model import VehicleModel
 
 #: segments per step of the forward goal search (a slalom path has ~4 points per metre)
 _SEARCH_WINDOW_SEGMENTS = 64
@@ -29,7 +30,6 @@ class PurePursuitConfig(BaseModel):
     """Configuration of the pure pursuit controller.
 
     Attributes:
-        wheelbase_m: distance (m) from the rear to the front axle.
         lookahead_gain_s: speed gain (s) of the lookahead, ``Ld = gain * v + min``.
         lookahead_min_m: smallest lookahead (m).
         lookahead_max_m: largest lookahead (m).
@@ -44,7 +44,6 @@ class PurePursuitConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    wheelbase_m: float = Field(2.1, gt=0.1, le=10.0)
     lookahead_gain_s: float = Field(0.3, ge=0.0, le=5.0)
     lookahead_min_m: float = Field(2.5, gt=0.0, le=50.0)
     lookahead_max_m: float = Field(15.0, gt=0.0, le=100.0)
@@ -168,10 +167,14 @@ class PurePursuitController:
 
     Args:
         config: controller configuration.
+        vehicle: the stack's vehicle model (its wheelbase sets the steering law).
     """
 
-    def __init__(self, config: PurePursuitConfig | None = None) -> None:
+    def __init__(
+        self, config: PurePursuitConfig | None = None, vehicle: VehicleModel | None = None
+    ) -> None:
         self.config = config if config is not None else PurePursuitConfig()
+        self.vehicle = vehicle if vehicle is not None else VehicleModel()
         self._path: Path2D | None = None
         self._index = 0
         self._curvature_1pm = np.zeros(0)
@@ -264,7 +267,7 @@ class PurePursuitController:
         target, _ = find_lookahead_point(path.xy_map_m, pose, lookahead_m, self._index)
         self.last_target_xy_map_m = target
         self.last_lookahead_m = lookahead_m
-        steer = pure_pursuit_steer(pose, target, cfg.wheelbase_m)
+        steer = pure_pursuit_steer(pose, target, self.vehicle.wheelbase_m)
         steer_rad = min(max(steer, -cfg.max_steer_rad), cfg.max_steer_rad)
         speed = min(max(target_speed_mps, 0.0), self._speed_limit_mps(speed_mps, pose, lookahead_m))
         return VehicleCommand(steer_rad=steer_rad, speed_mps=float(speed), t_s=t_s)

@@ -1,8 +1,10 @@
 """The estimator interface: messages in, a pose in ``map`` out.
 
 Every source (ground truth, kinematic bicycle, VIO-like drift, GNSS, cone localisation)
-implements :class:`Estimator`; the loop feeds it whatever messages the scenario's sensors
-produce and asks for :meth:`Estimator.pose` when the map or the controller needs it.
+implements :class:`Estimator`; the car's software
+(:class:`~conesim.stack.autonomy.Autonomy`) feeds it the messages of the sensors it names
+in :attr:`Estimator.inputs` and asks for :meth:`Estimator.pose` when the map or the
+controller needs it.
 Unused inputs are ignored by the default methods.
 """
 
@@ -17,6 +19,11 @@ class Estimator:
     """Base class: the pose estimate of ``base`` in ``map`` (the start pose)."""
 
     name = "base"
+    #: the sensor streams this estimator consumes, any of ``"pose_truth"`` (a perfect
+    #: pose sensor), ``"encoders"`` (:class:`WheelOdometry`), ``"vio"`` (VIO-like
+    #: :class:`PoseMeasurement`), ``"gnss"`` (:class:`GnssFix`); the simulator (or a
+    #: bag) provides these and only these
+    inputs: frozenset[str] = frozenset()
 
     def __init__(self) -> None:
         self._pose = Pose2D(0.0, 0.0, 0.0, 0.0)

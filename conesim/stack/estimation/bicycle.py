@@ -23,21 +23,21 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from conesim.msgs import Pose2D, WheelOdometry, wrap_angle
 from conesim.stack.estimation.base import Estimator
+from conesim.stack.vehicle_model import VehicleModel
 
 _STRAIGHT_RAD = 1e-9
 
 
 class BicycleConfig(BaseModel):
-    """The ``[bicycle]`` table: the vehicle geometry the odometry assumes.
+    """The ``[estimation.bicycle]`` table (the wheelbase is the stack's
+    :class:`~conesim.stack.vehicle_model.VehicleModel`).
 
     Attributes:
-        wheelbase_m: front-to-rear axle distance (the eRod's 2.10 m, assets/erod/README.md).
         max_dt_s: longer gaps between messages are not integrated (a dropped link).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    wheelbase_m: float = Field(2.10, gt=0.1, le=10.0)
     max_dt_s: float = Field(0.5, gt=0.0, le=10.0)
 
 
@@ -78,14 +78,19 @@ class BicycleEstimator(Estimator):
     """Dead reckoning from :class:`WheelOdometry` with the kinematic bicycle.
 
     Args:
-        config: geometry.
+        config: the integration settings.
+        vehicle: the stack's vehicle model (wheelbase).
     """
 
     name = "bicycle"
+    inputs = frozenset({"encoders"})
 
-    def __init__(self, config: BicycleConfig | None = None) -> None:
+    def __init__(
+        self, config: BicycleConfig | None = None, vehicle: VehicleModel | None = None
+    ) -> None:
         super().__init__()
         self.config = config if config is not None else BicycleConfig()
+        self.vehicle = vehicle if vehicle is not None else VehicleModel()
         self._state = np.zeros(3)
         self._last_t_s: float | None = 0.0
 
@@ -94,6 +99,6 @@ class BicycleEstimator(Estimator):
         self._last_t_s = odo.t_s
         if 0.0 < dt <= self.config.max_dt_s:
             self._state = bicycle_step(
-                self._state, odo.speed_mps, odo.steer_rad, dt, self.config.wheelbase_m
+                self._state, odo.speed_mps, odo.steer_rad, dt, self.vehicle.wheelbase_m
             )
         self._pose = Pose2D(*(float(v) for v in self._state), t_s=odo.t_s)

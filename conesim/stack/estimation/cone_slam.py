@@ -34,6 +34,7 @@ from conesim.msgs import ConeDetection, Pose2D, PoseMeasurement, WheelOdometry, 
 from conesim.stack.estimation.base import Estimator
 from conesim.stack.estimation.bicycle import BicycleConfig, bicycle_step
 from conesim.stack.estimation.ekf import PoseEkf
+from conesim.stack.vehicle_model import VehicleModel
 
 
 class ConeSlamConfig(BaseModel):
@@ -83,17 +84,27 @@ class ConeSlamEstimator(Estimator):
 
     Args:
         config: the ``[cone_slam]`` table.
-        bicycle: geometry for ``odometry = "bicycle"``.
+        bicycle: the integration settings for ``odometry = "bicycle"``.
+        vehicle: the stack's vehicle model (wheelbase) for ``odometry = "bicycle"``.
     """
 
     name = "cone_slam"
 
+    @property
+    def inputs(self) -> frozenset[str]:
+        """The odometry source the config names."""
+        return frozenset({"vio" if self.config.odometry == "vio_drift" else "encoders"})
+
     def __init__(
-        self, config: ConeSlamConfig | None = None, bicycle: BicycleConfig | None = None
+        self,
+        config: ConeSlamConfig | None = None,
+        bicycle: BicycleConfig | None = None,
+        vehicle: VehicleModel | None = None,
     ) -> None:
         super().__init__()
         self.config = config if config is not None else ConeSlamConfig()
         self.bicycle = bicycle if bicycle is not None else BicycleConfig()
+        self.vehicle = vehicle if vehicle is not None else VehicleModel()
         self.ekf = PoseEkf(self.config.pos_std_per_sqrt_m, self.config.yaw_std_per_sqrt_m)
         self._last_vio: Pose2D | None = Pose2D(0.0, 0.0, 0.0, 0.0)
         self._last_odo_t_s = 0.0
@@ -120,7 +131,7 @@ class ConeSlamEstimator(Estimator):
         self._last_odo_t_s = odo.t_s
         if not 0.0 < dt <= self.bicycle.max_dt_s:
             return
-        d = bicycle_step(np.zeros(3), odo.speed_mps, odo.steer_rad, dt, self.bicycle.wheelbase_m)
+        d = bicycle_step(np.zeros(3), odo.speed_mps, odo.steer_rad, dt, self.vehicle.wheelbase_m)
         self.ekf.predict(float(d[0]), float(d[1]), float(d[2]))
         self._set_pose(odo.t_s)
 

@@ -25,6 +25,7 @@ from conesim.msgs import GnssFix, Pose2D, WheelOdometry
 from conesim.stack.estimation.base import Estimator
 from conesim.stack.estimation.bicycle import BicycleConfig, bicycle_step
 from conesim.stack.estimation.ekf import PoseEkf
+from conesim.stack.vehicle_model import VehicleModel
 
 
 class GnssEstimatorConfig(BaseModel):
@@ -43,17 +44,27 @@ class GnssEstimator(Estimator):
 
     Args:
         config: the ``[gnss_estimator]`` table.
-        bicycle: the vehicle geometry for the odometry prediction.
+        bicycle: the odometry integration settings.
+        vehicle: the stack's vehicle model (wheelbase) for the odometry prediction.
     """
 
     name = "gnss"
 
+    @property
+    def inputs(self) -> frozenset[str]:
+        """The receiver's fixes, and the encoders when fused."""
+        return frozenset({"gnss", "encoders"} if self.config.mode == "fused" else {"gnss"})
+
     def __init__(
-        self, config: GnssEstimatorConfig | None = None, bicycle: BicycleConfig | None = None
+        self,
+        config: GnssEstimatorConfig | None = None,
+        bicycle: BicycleConfig | None = None,
+        vehicle: VehicleModel | None = None,
     ) -> None:
         super().__init__()
         self.config = config if config is not None else GnssEstimatorConfig()
         self.bicycle = bicycle if bicycle is not None else BicycleConfig()
+        self.vehicle = vehicle if vehicle is not None else VehicleModel()
         self.ekf = PoseEkf(self.config.odo_pos_std_per_sqrt_m, self.config.odo_yaw_std_per_sqrt_m)
         self._last_odo_t_s = 0.0
         self._anchor_xy: np.ndarray | None = None
@@ -64,7 +75,7 @@ class GnssEstimator(Estimator):
         self._last_odo_t_s = odo.t_s
         if self.config.mode != "fused" or not 0.0 < dt <= self.bicycle.max_dt_s:
             return
-        d = bicycle_step(np.zeros(3), odo.speed_mps, odo.steer_rad, dt, self.bicycle.wheelbase_m)
+        d = bicycle_step(np.zeros(3), odo.speed_mps, odo.steer_rad, dt, self.vehicle.wheelbase_m)
         self.ekf.predict(float(d[0]), float(d[1]), float(d[2]))
         self._pose = Pose2D(*(float(v) for v in self.ekf.x), t_s=odo.t_s)
 

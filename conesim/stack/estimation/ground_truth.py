@@ -10,6 +10,7 @@ class GroundTruthEstimator(Estimator):
     """Perfect localisation: passes the ground-truth pose sensor through."""
 
     name = "ground_truth"
+    inputs = frozenset({"pose_truth"})
 
     def on_pose(self, meas: PoseMeasurement) -> None:
         self._pose = meas.pose

@@ -15,6 +15,7 @@ class VioEstimator(Estimator):
     """Passes the VIO pose through."""
 
     name = "vio_drift"
+    inputs = frozenset({"vio"})
 
     def on_pose(self, meas: PoseMeasurement) -> None:
         self._pose = meas.pose

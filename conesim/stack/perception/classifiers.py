@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Protocol
 
 import cv2
 import numpy as np
 import torch
 
+from conesim.stack.interfaces import CropClassifier
 from conesim.stack.perception.cnn import CnnMeta, ConeNet, load_cnn, to_input
 from conesim.stack.perception.config import (
     CLASSIFIER_NAMES,
@@ -30,17 +30,6 @@ from conesim.stack.perception.config import (
     ColourConfig,
     TriangleConfig,
 )
-
-
-class CropClassifier(Protocol):
-    """Crops in, probability and decision out."""
-
-    name: str
-    threshold: float
-
-    def predict_proba(self, crops_rgb: np.ndarray) -> np.ndarray: ...
-
-    def classify(self, crops_rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 class _Thresholded:

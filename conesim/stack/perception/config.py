@@ -1,15 +1,17 @@
 """Configuration of the perception stack (no torch, no OpenCV: the scenario schema loads it).
 
-``PerceptionConfig`` is the scenario table ``[detector]``.
+``PerceptionConfig`` is the scenario table ``[perception]``: where detections come from
+(``source``) and, for the LiDAR + camera front end, the detector's settings.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from conesim.stack import registry
 from conesim.stack.perception.candidates import CandidateConfig
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
@@ -47,11 +49,21 @@ class TriangleConfig(BaseModel):
 
 
 class PerceptionConfig(BaseModel):
-    """The perception stack (scenario table ``[detector]``)."""
+    """The perception stack (scenario table ``[perception]``).
+
+    Attributes:
+        source: ``"full"``: LiDAR candidates, camera crops and the classifier;
+            ``"ground_truth"``: a perfect detector in the simulator delivers detections.
+        classifier: a registered classifier (``cnn``, ``colour``, ``triangle``,
+            ``filtered_cnn``) or a user's class as ``"package.module:Class"``.
+        classifier_options: keyword arguments for a user's classifier class.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    classifier: ClassifierName = "cnn"
+    source: Literal["full", "ground_truth"] = "full"
+    classifier: str = "cnn"
+    classifier_options: dict[str, Any] = {}
     weights: str = Field(
         str(DEFAULT_WEIGHTS.relative_to(REPO_ROOT)), description="relative to the repo root"
     )
@@ -71,6 +83,11 @@ class PerceptionConfig(BaseModel):
     candidates: CandidateConfig = CandidateConfig()
     colour: ColourConfig = ColourConfig()
     triangle: TriangleConfig = TriangleConfig()
+
+    @field_validator("classifier")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        return registry.check_name("classifier", v)
 
     def weights_path(self) -> Path:
         p = Path(self.weights)

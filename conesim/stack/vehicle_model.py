@@ -1,0 +1,23 @@
+"""The stack's model of its car: the geometry that pure pursuit and the odometry share.
+
+This is what the software *believes* about the vehicle (scenario table
+``[vehicle_model]``), written once; the simulated car's true geometry lives in its MJCF
+(``assets/erod/model.xml``), and a test holds the two equal for the eRod.
+"""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class VehicleModel(BaseModel):
+    """The vehicle geometry the stack assumes.
+
+    Attributes:
+        wheelbase_m: front-to-rear axle distance (the eRod's 2.10 m, assets/erod/README.md);
+            pure pursuit's steering law and the kinematic bicycle odometry both use it.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    wheelbase_m: float = Field(2.10, gt=0.1, le=10.0)
