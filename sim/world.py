@@ -274,6 +274,17 @@ class World:
         return np.arccos(np.clip(zz, -1.0, 1.0))
 
 
+def cone_radius_m(world: World) -> np.ndarray:
+    """(N,) each cone's base half-width, from its geoms' bounding boxes."""
+    m = world.model
+    out = np.zeros(len(world.cone_body_ids))
+    for i, b in enumerate(world.cone_body_ids):
+        geoms = np.flatnonzero(m.geom_bodyid == b)
+        half = [np.abs(m.geom_pos[g, :2]).max() + m.geom_aabb[g, 3:5].max() for g in geoms]
+        out[i] = max(half) if half else 0.0
+    return out
+
+
 def _attach(parent: mujoco.MjSpec, path: Path, body: str, prefix: str, pl: Placement) -> None:
     child = mujoco.MjSpec.from_file(str(path))
     q = [math.cos(pl.yaw_rad / 2), 0.0, 0.0, math.sin(pl.yaw_rad / 2)]

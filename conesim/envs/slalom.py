@@ -58,9 +58,11 @@ Per step, each term is in ``info["reward_terms"]`` and the reward is their sum:
 | ``steer_rate`` | ``- steer_rate * (change of steering command / steer_lock) ** 2`` | 1 |
 
 Progress and cross-track error are measured on the planned path from the pose estimate
-(the frame the path lives in); a cone is hit when the car touched it, or it moved > 5 cm
-or tilted > 20 deg (truth, as ``conesim.metrics.cones_hit``); a cone is passed when it
-goes behind the middle of the car within 6 m sideways (as ``metrics.sides_passed``).
+(the frame the path lives in). Hits and passes are the run's referee's
+(:class:`conesim.referee.Referee`, the same that judges ``conesim run``): a cone is hit
+when the car touched it, or it moved > 5 cm or tilted > 20 deg (once hit, hit); a cone
+is passed when it goes behind the middle of the car within 6 m sideways, on the wrong
+side when the plan then gave it the other side.
 
 ## Starting State
 
@@ -119,9 +121,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from conesim import metrics
 from conesim.loop import ClosedLoop
-from conesim.msgs import Path2D, Pose2D, VehicleCommand, wrap_angle
+from conesim.msgs import Path2D, VehicleCommand, wrap_angle
 from conesim.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario, with_overrides
 
 CONTROL_RATE_HZ = 20.0
@@ -187,22 +188,16 @@ class _PathCursor:
 
 @dataclass
 class _Episode:
-    """What one episode accumulates besides the loop."""
+    """What one episode accumulates besides the loop (the loop's referee keeps the
+    truth: hits, passes and their sides)."""
 
     loop: ClosedLoop
     loop_seed: int
     steer_lock_rad: float
-    x_ref_m: float
     actions: list[tuple[float, float]] = field(default_factory=list)
     cursor: _PathCursor | None = None
     prev_xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     prev_steer_cmd_rad: float = 0.0
-    hit: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    passed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    cone_x_prev_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    n_hit: int = 0
-    n_passed: int = 0
-    wrong_side: int = 0
     progress_m: float = 0.0
     s_prev_m: float = 0.0
 
@@ -261,7 +256,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         self.residual_steer_rad = float(residual_steer_rad)
         self.residual_speed_mps = float(residual_speed_mps)
         self.max_speed_mps = float(
-            max_speed_mps if max_speed_mps is not None else 1.5 * sc.vehicle.target_speed_mps
+            max_speed_mps if max_speed_mps is not None else 1.5 * sc.controller.target_speed_mps
         )
         self.n_path_points, self.n_cones = int(n_path_points), int(n_cones)
         self.path_spacing_m = float(path_spacing_m)
@@ -312,17 +307,9 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         loop = ClosedLoop(
             self.scenario, self.scenario_path, seed=loop_seed, control_rate_hz=CONTROL_RATE_HZ
         )
-        fp = loop.world.vehicle.footprint_m
-        n = len(loop.initial_cones_xyz)
         ep = _Episode(
-            loop=loop,
-            loop_seed=loop_seed,
-            steer_lock_rad=loop.world.vehicle.steer_lock_rad,
-            x_ref_m=0.5 * (fp[0] + fp[1]),
-            hit=np.zeros(n, dtype=bool),
-            passed=np.zeros(n, dtype=bool),
+            loop=loop, loop_seed=loop_seed, steer_lock_rad=loop.world.vehicle.steer_lock_rad
         )
-        ep.cone_x_prev_m = self._cones_x_base(ep, loop.world.vehicle_pose())
         pose = loop.sense()
         ep.prev_xy_m = np.array([pose.x_m, pose.y_m])
         self._ep = ep
@@ -370,7 +357,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
     def _cursor(self, ep: _Episode) -> _PathCursor | None:
         """The cursor on the loop's current path; a new path is searched whole for the
         previous position, whose arc length becomes the progress reference."""
-        path = ep.loop.path
+        path = ep.loop.autonomy.path
         if len(path.xy_map_m) < 2:
             return None
         if ep.cursor is None or ep.cursor.path is not path:
@@ -414,7 +401,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
 
     def _observe_cones(self, obs: np.ndarray, xy: np.ndarray, rot_T: np.ndarray, k0: int) -> None:
         loop = self._ep.loop
-        cones = loop.cone_map.cones_xy_map_m
+        cones = loop.autonomy.cone_map.cones_xy_map_m
         if len(cones) == 0 or self.n_cones == 0:
             return
         cones -= xy
@@ -425,7 +412,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         rows = obs[k0 : k0 + 4 * n].reshape(n, 4)
         rows[:, :2] = xy_base[order]
         # Sides are in map order; a cone mapped after the last plan has none yet (0).
-        sides = loop.path.cone_sides
+        sides = loop.autonomy.path.cone_sides
         rows[:, 2] = [float(sides[i]) if i < len(sides) else 0.0 for i in order.tolist()]
         rows[:, 3] = 1.0
 
@@ -439,92 +426,39 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         ds_m = geo.s_m - ep.s_prev_m if ep.cursor is not None else 0.0
         ep.s_prev_m, ep.prev_xy_m = geo.s_m, geo.xy_m
         ep.progress_m += ds_m
-        new_hits = self._hits(ep)
-        new_wrong = self._passes(ep)
+        news = loop.news
         steer_change = (cmd.steer_rad - ep.prev_steer_cmd_rad) / ep.steer_lock_rad
         ep.prev_steer_cmd_rad = cmd.steer_rad
         terms = {
             "progress": w.progress_per_m * ds_m,
-            "cone_hit": -w.cone_hit * new_hits,
-            "wrong_side": -w.wrong_side * new_wrong,
+            "cone_hit": -w.cone_hit * news.hits,
+            "wrong_side": -w.wrong_side * news.wrong_side,
             "lateral_error": -w.lateral_per_m * abs(geo.cte_m),
             "steer_rate": -w.steer_rate * steer_change**2,
         }
+        ref = loop.referee
         reason = ""
-        all_passed = ep.n_passed == len(ep.passed)
+        all_passed = bool((ref.side_passed != 0).all())
         if loop.done or (geo.remaining_m < self.finish_distance_m and all_passed):
             reason = "course_complete"
-        elif self.terminate_on_hit and ep.n_hit:
+        elif self.terminate_on_hit and ref.hit.any():
             reason = "cone_hit"
         elif abs(geo.cte_m) > self.max_cross_track_m:
             reason = "off_course"
         return terms, reason
 
-    def _hits(self, ep: _Episode) -> int:
-        """Cones newly hit (as :func:`conesim.metrics.cones_hit`: touched, moved > 5 cm
-        or tilted > 20 deg since the start)."""
-        loop = ep.loop
-        if not len(ep.hit) or loop.cones_settled:
-            return 0
-        moved = loop.world.data.xpos[loop.world.cone_body_ids, :2] - loop.initial_cones_xyz[:, :2]
-        hit = (
-            loop.touched
-            | (loop.max_tilt_rad > metrics.TILTED_RAD)
-            | ((moved * moved).sum(axis=1) > metrics.DISPLACED_M**2)
-        )
-        new = int(np.count_nonzero(hit & ~ep.hit))
-        ep.hit |= hit  # once hit, hit (a cone pushed back under 5 cm stays counted)
-        ep.n_hit += new
-        return new
-
-    @staticmethod
-    def _cones_x_base(ep: _Episode, pose: Pose2D) -> np.ndarray:
-        """The true cones' x (m) in ``base`` at ``pose``, from the middle of the car."""
-        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        x = (ep.loop.initial_cones_xyz[:, :2] - (pose.x_m, pose.y_m)) @ (c, s)
-        x -= ep.x_ref_m
-        return x
-
-    def _passes(self, ep: _Episode) -> int:
-        """Marks cones passed this step (x in ``base`` from > 0 to <= 0, |y| < 6 m, as
-        :func:`conesim.metrics.sides_passed`); returns how many on the wrong side."""
-        true = ep.loop.world.vehicle_pose()
-        x = self._cones_x_base(ep, true)
-        crossing = (ep.cone_x_prev_m > 0) & (x <= 0)
-        ep.cone_x_prev_m = x
-        if not crossing.any():
-            return 0
-        idx = np.flatnonzero(crossing & ~ep.passed)
-        c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
-        y = (ep.loop.initial_cones_xyz[idx, :2] - (true.x_m, true.y_m)) @ (-s, c)
-        near = np.abs(y) < metrics.PASS_LATERAL_M
-        idx, y = idx[near], y[near]
-        if len(idx) == 0:
-            return 0
-        ep.passed[idx] = True
-        ep.n_passed += len(idx)
-        side = np.where(y > 0, 1, -1)
-        loop = ep.loop
-        planned = metrics.planned_sides(
-            np.array(loop.map_truth_index, dtype=np.int64),
-            loop.path.cone_sides,
-            len(loop.initial_cones_xyz),
-        )[idx]
-        wrong = int(((planned != 0) & (planned != side)).sum())
-        ep.wrong_side += wrong
-        return wrong
-
     def _info(self, terms: dict[str, float], cte_m: float, reason: str) -> dict[str, Any]:
         ep = self._ep
+        ref = ep.loop.referee
         return {
             "reward_terms": dict(terms),
             "t_s": float(ep.loop.world.data.time),
             "loop_seed": ep.loop_seed,
             "cross_track_error_m": float(cte_m),
             "progress_m": float(ep.progress_m),
-            "cones_hit": ep.n_hit,
-            "cones_passed": ep.n_passed,
-            "wrong_side": int(ep.wrong_side),
+            "cones_hit": int(ref.hit.sum()),
+            "cones_passed": int(np.count_nonzero(ref.side_passed)),
+            "wrong_side": int(ref.wrong_side.sum()),
             "course_complete": reason == "course_complete",
             "end_reason": reason,
         }

@@ -95,9 +95,9 @@ def test_same_seed_same_rollout_and_other_seed_differs() -> None:
 def test_reset_draws_a_new_course_each_time() -> None:
     env = SlalomEnv(scenario="slalom_2")
     env.reset(seed=1)
-    first = env.unwrapped._ep.loop.initial_cones_xyz.copy()
+    first = env.unwrapped._ep.loop.referee.initial_cones_xyz_m.copy()
     env.reset()
-    second = env.unwrapped._ep.loop.initial_cones_xyz
+    second = env.unwrapped._ep.loop.referee.initial_cones_xyz_m
     assert (abs(first - second) > 1e-6).any()
 
 
@@ -140,8 +140,12 @@ def test_observation_matches_the_controller_geometry() -> None:
     loop = env._ep.loop
     pose = loop.sense()
     # Same definitions as pure pursuit's (+ = path left of the car; tangent - yaw).
-    assert obs[2] == pytest.approx(loop.controller.cross_track_error_m(pose, loop.path), abs=1e-5)
-    assert obs[3] == pytest.approx(loop.controller.heading_error_rad(pose, loop.path), abs=1e-5)
+    assert obs[2] == pytest.approx(
+        loop.autonomy.controller.cross_track_error_m(pose, loop.autonomy.path), abs=1e-5
+    )
+    assert obs[3] == pytest.approx(
+        loop.autonomy.controller.heading_error_rad(pose, loop.autonomy.path), abs=1e-5
+    )
     assert obs[0] == pytest.approx(loop.world.vehicle_speed_mps(), abs=1e-5)
     # Consecutive path points are path_spacing_m = 2 m apart along the path, so at most
     # 2 m apart in a straight line, and close to 2 m on a gentle slalom.

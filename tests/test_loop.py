@@ -20,7 +20,7 @@ def test_slalom_10_at_5_mps_succeeds(seed: int) -> None:
     # own closed-loop test below and its recall tests in tests/perception).
     scenario, path = load_scenario("slalom_10")
     scenario = with_overrides(scenario, path, perception="ground_truth")
-    assert scenario.vehicle.target_speed_mps == 5.0
+    assert scenario.controller.target_speed_mps == 5.0
     m = ClosedLoop(scenario, path, seed=seed).run().metrics
     assert m["cones_hit"] == 0, m
     assert m["wrong_side"] == 0, m
@@ -34,7 +34,7 @@ def test_slalom_10_at_5_mps_succeeds(seed: int) -> None:
 def test_slalom_10_with_the_full_detector_succeeds_with_no_false_cone() -> None:
     # LiDAR candidates -> camera crops -> CNN -> map, closed loop (the scenario default).
     scenario, path = load_scenario("slalom_10")
-    assert scenario.perception == "full"
+    assert scenario.perception.source == "full"
     m = ClosedLoop(scenario, path, seed=0).run().metrics
     assert m["success"], m
     assert m["false_cones_in_map"] == 0 and m["cones_mapped"] == 10, m
@@ -83,8 +83,8 @@ def test_same_seed_same_results_json(tmp_path: Path) -> None:
 
 def test_different_seed_moves_the_cones() -> None:
     scenario, path = load_scenario("slalom_10")
-    a = ClosedLoop(scenario, path, seed=0).initial_cones_xyz
-    b = ClosedLoop(scenario, path, seed=1).initial_cones_xyz
+    a = ClosedLoop(scenario, path, seed=0).referee.initial_cones_xyz_m
+    b = ClosedLoop(scenario, path, seed=1).referee.initial_cones_xyz_m
     assert (abs(a - b) > 1e-6).any()
 
 
@@ -102,5 +102,5 @@ def test_driving_into_a_cone_is_a_hit(tmp_path: Path) -> None:
     assert m["cones_hit"] == 1 and not m["success"], m
     assert m["min_clearance_m"] < 0.0
     # the cone was knocked: it moved well over the 5 cm threshold
-    moved = loop.world.cone_positions_xyz()[0, :2] - loop.initial_cones_xyz[0, :2]
+    moved = loop.world.cone_positions_xyz()[0, :2] - loop.referee.initial_cones_xyz_m[0, :2]
     assert np.hypot(*moved) > 0.5
