@@ -122,8 +122,9 @@ import numpy as np
 from gymnasium import spaces
 
 from conesim.loop import ClosedLoop
-from conesim.msgs import Path2D, VehicleCommand, wrap_angle
+from conesim.msgs import VehicleCommand, wrap_angle
 from conesim.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario, with_overrides
+from conesim.stack.control.path_cursor import PathCursor
 
 CONTROL_RATE_HZ = 20.0
 MAX_EPISODE_STEPS = 800  # 40 s at 20 Hz, slalom_10's duration
@@ -146,47 +147,6 @@ class RewardWeights:
 
 
 @dataclass
-class _PathCursor:
-    """The car's projection on one planned path: arc lengths, segments and a forward
-    index (the segments are computed once per path, not per step)."""
-
-    path: Path2D
-    s_m: np.ndarray
-    seg_m: np.ndarray
-    seg_len2_m2: np.ndarray
-    index: int = 0
-
-    @classmethod
-    def of(cls, path: Path2D) -> _PathCursor:
-        xy = path.xy_map_m
-        seg = np.diff(xy, axis=0)
-        len2 = np.einsum("ij,ij->i", seg, seg)
-        s = np.concatenate([[0.0], np.cumsum(np.sqrt(len2))])
-        return cls(path=path, s_m=s, seg_m=seg, seg_len2_m2=np.maximum(len2, 1e-18))
-
-    def project(self, point_m: np.ndarray, lo: int, hi: int) -> tuple[int, float, float]:
-        """The nearest point of segments ``lo..hi-1`` to ``point_m`` (m, ``map``).
-
-        Returns:
-            ``(j, s, offset)``: the segment index, the arc length (m) of the foot point,
-            and the distance (m) from the foot to the point, + when the point is left of
-            the path (the sign of ``segment x (point - foot)``), - right.
-        """
-        p0 = self.path.xy_map_m[lo:hi]
-        d = self.seg_m[lo:hi]
-        rel = point_m - p0
-        t = np.einsum("ij,ij->i", rel, d) / self.seg_len2_m2[lo:hi]
-        np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
-        off = rel - t[:, None] * d
-        k = int(np.argmin(np.einsum("ij,ij->i", off, off)))
-        j = lo + k
-        s0, s1 = float(self.s_m[j]), float(self.s_m[j + 1])
-        ox, oy = float(off[k, 0]), float(off[k, 1])
-        cross = float(d[k, 0]) * oy - float(d[k, 1]) * ox
-        return j, s0 + float(t[k]) * (s1 - s0), math.copysign(math.hypot(ox, oy), cross)
-
-
-@dataclass
 class _Episode:
     """What one episode accumulates besides the loop (the loop's referee keeps the
     truth: hits, passes and their sides)."""
@@ -195,7 +155,7 @@ class _Episode:
     loop_seed: int
     steer_lock_rad: float
     actions: list[tuple[float, float]] = field(default_factory=list)
-    cursor: _PathCursor | None = None
+    cursor: PathCursor | None = None
     prev_xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     prev_steer_cmd_rad: float = 0.0
     progress_m: float = 0.0
@@ -354,14 +314,14 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         return correct
 
     # -- observation -------------------------------------------------------------------
-    def _cursor(self, ep: _Episode) -> _PathCursor | None:
+    def _cursor(self, ep: _Episode) -> PathCursor | None:
         """The cursor on the loop's current path; a new path is searched whole for the
         previous position, whose arc length becomes the progress reference."""
         path = ep.loop.autonomy.path
         if len(path.xy_map_m) < 2:
             return None
         if ep.cursor is None or ep.cursor.path is not path:
-            cur = _PathCursor.of(path)
+            cur = PathCursor.of(path)
             cur.index, ep.s_prev_m, _ = cur.project(ep.prev_xy_m, 0, len(cur.s_m) - 1)
             ep.cursor = cur
         return ep.cursor

@@ -153,7 +153,7 @@ def _simulate(path: Path2D, speed_mps: float, dt_s: float = 0.02, t_end_s: float
         v_mps += dv
         x_m += v_mps * np.cos(yaw_rad) * dt_s
         y_m += v_mps * np.sin(yaw_rad) * dt_s
-        yaw_rad += v_mps * np.tan(command.steer_rad) / config.wheelbase_m * dt_s
+        yaw_rad += v_mps * np.tan(command.steer_rad) / controller.vehicle.wheelbase_m * dt_s
         if v_mps <= 0.0 and command.speed_mps == 0.0:
             break
     return np.asarray(errors_m), np.asarray(speeds_mps), np.array([x_m, y_m])

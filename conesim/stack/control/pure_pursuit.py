@@ -19,7 +19,8 @@ import math
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from conesim.msgs import Path2D, Pose2D, VehicleCommand, wrap_angle
+from conesim.msgs import Path2D, Pose2D, VehicleCommand
+from conesim.stack.control.path_cursor import cross_track_error_m, heading_error_rad
 from conesim.stack.vehicle_model import VehicleModel
 
 #: segments per step of the forward goal search (a slalom path has ~4 points per metre)
@@ -273,39 +274,10 @@ class PurePursuitController:
         return VehicleCommand(steer_rad=steer_rad, speed_mps=float(speed), t_s=t_s)
 
     def cross_track_error_m(self, pose: Pose2D, path: Path2D) -> float:
-        """Signed distance (m) from the rear axle to the nearest point of ``path``.
-
-        Args:
-            pose: pose of ``base`` in ``map``.
-            path: path in ``map``.
-
-        Returns:
-            + when the path lies left of the car, - when right (0 for a short path).
-        """
-        xy = path.xy_map_m
-        if len(xy) < 2:
-            return 0.0
-        car = np.array([pose.x_m, pose.y_m])
-        j, t, dist = _nearest_on_segments(xy, car)
-        d = xy[j + 1] - xy[j]
-        foot = xy[j] + t * d
-        # cross(d, car - foot) > 0: the car is left of the path, so the path is right of it.
-        cross = d[0] * (car[1] - foot[1]) - d[1] * (car[0] - foot[0])
-        return float(-np.sign(cross) * dist)
+        """Signed distance (m) from the rear axle to ``path``: + when the path lies left
+        of the car (:func:`~conesim.stack.control.path_cursor.cross_track_error_m`)."""
+        return cross_track_error_m(np.array([pose.x_m, pose.y_m]), path)
 
     def heading_error_rad(self, pose: Pose2D, path: Path2D) -> float:
-        """Path tangent yaw at the nearest segment minus the car's yaw (rad, wrapped).
-
-        Args:
-            pose: pose of ``base`` in ``map``.
-            path: path in ``map``.
-
-        Returns:
-            + when the path heads counter-clockwise of the car (0 for a short path).
-        """
-        xy = path.xy_map_m
-        if len(xy) < 2:
-            return 0.0
-        j, _, _ = _nearest_on_segments(xy, np.array([pose.x_m, pose.y_m]))
-        d = xy[j + 1] - xy[j]
-        return float(wrap_angle(np.arctan2(d[1], d[0]) - pose.yaw_rad))
+        """Path tangent yaw at the nearest segment minus the car's yaw (rad, wrapped)."""
+        return heading_error_rad(np.array([pose.x_m, pose.y_m]), pose.yaw_rad, path)
