@@ -20,16 +20,14 @@ import numpy as np
 import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from conesim.stack.config import ControllerConfig, EstimationConfig, PlannerConfig, StackConfig
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
-from conesim.stack.estimation.bicycle import BicycleConfig
-from conesim.stack.estimation.cone_slam import ConeSlamConfig
-from conesim.stack.estimation.gnss import GnssEstimatorConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
 from conesim.stack.perception.config import PerceptionConfig
 from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
+from conesim.stack.registry import ComponentError
+from conesim.stack.vehicle_model import VehicleModel
 from sim.sensors import SensorsConfig
-from sim.sensors.drift import GnssConfig, VioDriftConfig
-from sim.sensors.encoders import EncoderConfig
 from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, PhysicsConfig, Placement
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -56,8 +54,11 @@ class StartPose(_Strict):
 
 
 class VehicleConfig(_Strict):
+    """The simulated car (``[vehicle]``): where it starts. Its geometry is its MJCF; what
+    the stack believes about it is ``[vehicle_model]``, the speed it is asked to drive
+    ``[controller] target_speed_mps``."""
+
     start: StartPose = StartPose()
-    target_speed_mps: float = Field(5.0, gt=0.0, le=33.3)
 
 
 class SlalomCourse(_Strict):
@@ -110,35 +111,107 @@ class PropEntry(_Strict):
 
 
 class Scenario(_Strict):
-    """The whole scenario file."""
+    """The whole scenario file: the world (simulator side) and the car's software (stack
+    side), one table per owner."""
 
     name: str = ""
     description: str = ""
     seed: int = Field(0, ge=0, le=2**32 - 1)
     duration_s: float = Field(30.0, gt=0.0, le=3600.0)
-    estimation: Literal["ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam"] = (
-        "ground_truth"
-    )
-    perception: Literal["full", "ground_truth"] = "full"
+    # The world: sim.
     vehicle: VehicleConfig = VehicleConfig()
     course: Course
     props: list[PropEntry] = []
     lighting: LightingConfig = LightingConfig()
     physics: PhysicsConfig = PhysicsConfig()
-    mapping: ConeMapConfig = ConeMapConfig()
-    planner: CosineSlalomConfig = CosineSlalomConfig()
-    controller: PurePursuitConfig = PurePursuitConfig()
-    # Perception (issue 4): candidates, crops and the classifier when perception = "full".
-    detector: PerceptionConfig = PerceptionConfig()
-    # Sensors (issue 3): [sensors.lidar], [sensors.camera].
     sensors: SensorsConfig = SensorsConfig()
-    # State estimation (issue 5): sensors in sim, estimators in conesim.stack.estimation.
-    encoders: EncoderConfig = EncoderConfig()
-    vio: VioDriftConfig = VioDriftConfig()
-    gnss: GnssConfig = GnssConfig()
-    bicycle: BicycleConfig = BicycleConfig()
-    gnss_estimator: GnssEstimatorConfig = GnssEstimatorConfig()
-    cone_slam: ConeSlamConfig = ConeSlamConfig()
+    # The car's software: conesim.stack (see stack_config).
+    vehicle_model: VehicleModel = VehicleModel()
+    perception: PerceptionConfig = PerceptionConfig()
+    estimation: EstimationConfig = EstimationConfig()
+    mapping: ConeMapConfig = ConeMapConfig()
+    planner: PlannerConfig = PlannerConfig()
+    controller: ControllerConfig = ControllerConfig()
+
+    def stack_config(self) -> StackConfig:
+        """The stack's tables: what :class:`~conesim.stack.autonomy.Autonomy` is built with."""
+        return StackConfig(
+            perception=self.perception,
+            estimation=self.estimation,
+            mapping=self.mapping,
+            planner=self.planner,
+            controller=self.controller,
+            vehicle_model=self.vehicle_model,
+        )
+
+
+_WHEELBASE = "moved: write [vehicle_model] wheelbase_m"
+#: Keys of the layout before the tables followed ownership (a key path) and the hint that
+#: names the new place; checked in this order, before the schema sees the file.
+_OLD_KEYS: dict[tuple[str, ...], str] = {
+    ("detector",): "moved: write [perception] (its keys unchanged)",
+    ("encoders",): "moved: write [sensors.encoders] (its keys unchanged)",
+    ("vio",): "moved: write [sensors.vio] (its keys unchanged)",
+    ("gnss",): "moved: write [sensors.gnss] (its keys unchanged)",
+    ("bicycle", "wheelbase_m"): _WHEELBASE,
+    ("bicycle",): "moved: write [estimation.bicycle] (its keys unchanged)",
+    ("gnss_estimator",): "moved: write [estimation.gnss] (its keys unchanged)",
+    ("cone_slam",): "moved: write [estimation.cone_slam] (its keys unchanged)",
+    ("vehicle", "target_speed_mps"): "moved: write [controller] target_speed_mps",
+    ("controller", "wheelbase_m"): _WHEELBASE,
+    ("estimation", "bicycle", "wheelbase_m"): _WHEELBASE,
+    ("controller", "pure_pursuit", "wheelbase_m"): _WHEELBASE,
+    **{
+        ("planner", k): f"moved: write [planner.cosine_slalom] {k}"
+        for k in CosineSlalomConfig.model_fields
+    },
+    **{
+        ("controller", k): f"moved: write [controller.pure_pursuit] {k}"
+        for k in PurePursuitConfig.model_fields
+    },
+}
+
+
+def _has(raw: object, keys: tuple[str, ...]) -> bool:
+    for k in keys:
+        if not isinstance(raw, dict) or k not in raw:
+            return False
+        raw = raw[k]
+    return True
+
+
+def _old_key(raw: dict) -> tuple[str, str] | None:
+    """The first key of the old layout in a raw scenario dict and the hint naming its new
+    place, or ``None``."""
+    for key in ("perception", "estimation"):
+        if key in raw and not isinstance(raw[key], dict):
+            v = raw[key]
+            value = f'"{v}"' if isinstance(v, str) else repr(v)
+            return key, f"is now a table: write [{key}] source = {value}"
+    for keys, hint in _OLD_KEYS.items():
+        if _has(raw, keys):
+            return ".".join(keys), hint
+    return None
+
+
+def _validate(path: Path, raw: dict) -> Scenario:
+    """``raw`` as a :class:`Scenario`, its user components imported and checked.
+
+    Raises:
+        ScenarioError: ``<file>: <key>: <what is wrong>``, one line.
+    """
+    old = _old_key(raw)
+    if old is not None:
+        raise ScenarioError(f"{path}: {old[0]}: {old[1]}")
+    try:
+        scenario = Scenario.model_validate(raw)
+    except ValidationError as e:
+        raise ScenarioError(_format_error(path, e)) from None
+    try:
+        scenario.stack_config().check_components()
+    except ComponentError as e:
+        raise ScenarioError(f"{path}: {e}") from None
+    return scenario
 
 
 def _format_error(path: Path, err: ValidationError) -> str:
@@ -157,20 +230,39 @@ def _format_error(path: Path, err: ValidationError) -> str:
     return f"{path}: {key or '<top level>'}: {msg}{got_s}{tail}"
 
 
+#: ``with_overrides`` keyword -> (table, key)
+_OVERRIDE_KEYS = {"perception": ("perception", "source"), "estimation": ("estimation", "source")}
+
+
 def with_overrides(scenario: Scenario, source: str | Path, **overrides: str | None) -> Scenario:
-    """``scenario`` with top-level keys replaced (``None`` values are ignored), validated
-    like the file itself.
+    """``scenario`` with its components' names replaced, validated like the file itself.
+
+    Args:
+        scenario: a loaded scenario.
+        source: its file (for the message).
+        **overrides: ``perception=`` sets ``[perception] source``, ``estimation=`` sets
+            ``[estimation] source``; ``None`` values are ignored.
+
+    Returns:
+        The scenario as if the key were written into its file: nothing else changes, not
+        even which keys count as given (a track's ``car_start`` still applies unless the
+        file gives ``[vehicle.start]``).
 
     Raises:
         ScenarioError: naming the key and what is allowed.
     """
+    unknown = sorted(set(overrides) - set(_OVERRIDE_KEYS))
+    if unknown:
+        raise TypeError(f"unknown override {unknown[0]!r}; allowed: {', '.join(_OVERRIDE_KEYS)}")
     update = {k: v for k, v in overrides.items() if v is not None}
     if not update:
         return scenario
-    try:
-        return Scenario.model_validate({**scenario.model_dump(), **update})
-    except ValidationError as e:
-        raise ScenarioError(_format_error(Path(source), e)) from None
+    # Only the keys the file gave are dumped, so what was defaulted stays defaulted.
+    raw = scenario.model_dump(exclude_unset=True)
+    for key, value in update.items():
+        table, field = _OVERRIDE_KEYS[key]
+        raw[table] = {**raw.get(table, {}), field: value}
+    return _validate(Path(source), raw)
 
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
@@ -201,10 +293,7 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
         raise ScenarioError(f"{path}: not valid TOML: {e}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{path}: cannot read: {e}") from None
-    try:
-        scenario = Scenario.model_validate(raw)
-    except ValidationError as e:
-        raise ScenarioError(_format_error(path, e)) from None
+    scenario = _validate(path, raw)
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": path.stem})
     if isinstance(scenario.course, TrackCourse):

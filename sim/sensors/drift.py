@@ -42,7 +42,7 @@ from sim.world import World
 
 
 class VioDriftConfig(BaseModel):
-    """The ``[vio]`` table: ROVIO-like visual-inertial odometry drift.
+    """The ``[sensors.vio]`` table: ROVIO-like visual-inertial odometry drift.
 
     Defaults, for a monocular camera + MEMS IMU (the ARC car's ROVIO set-up) on a car:
 
@@ -125,7 +125,7 @@ class VioDrift(PeriodicSensor[PoseMeasurement]):
 
     Args:
         world: the compiled world.
-        config: the ``[vio]`` table.
+        config: the ``[sensors.vio]`` table.
         rng: this component's random stream.
     """
 
@@ -151,7 +151,7 @@ class VioDrift(PeriodicSensor[PoseMeasurement]):
 
 
 class GnssConfig(BaseModel):
-    """The ``[gnss]`` table: a standalone single-frequency receiver.
+    """The ``[sensors.gnss]`` table: a standalone single-frequency receiver.
 
     Defaults: u-blox NEO-M8 class receiver, 2.5 m CEP horizontal (datasheet), i.e. about
     2.1 m per-axis std (CEP = 1.1774 sigma); most of it slowly varying (atmosphere,
@@ -197,7 +197,7 @@ class GnssReceiver(PeriodicSensor[GnssFix]):
 
     Args:
         world: the compiled world.
-        config: the ``[gnss]`` table.
+        config: the ``[sensors.gnss]`` table.
         rng: this component's random stream.
     """
 

@@ -37,7 +37,7 @@ from sim.world import World
 
 
 class EncoderConfig(BaseModel):
-    """The ``[encoders]`` table: wheel-speed and steering-angle encoders."""
+    """The ``[sensors.encoders]`` table: wheel-speed and steering-angle encoders."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -80,7 +80,7 @@ class WheelEncoders(PeriodicSensor[WheelOdometry]):
 
     Args:
         world: the compiled world (joint addresses are resolved once here).
-        config: the ``[encoders]`` table.
+        config: the ``[sensors.encoders]`` table.
         rng: this component's random stream.
     """
 

@@ -1,6 +1,6 @@
 """A ground-truth cone detector: the cones a sensor on the car could see, exactly.
 
-It stands behind the perception seam (``perception = "ground_truth"``): it emits the
+It stands behind the perception seam (``[perception] source = "ground_truth"``): it emits the
 :class:`~conesim.msgs.ConeDetection` messages the real perception stack would, but
 from the truth. A cone is reported when it is ahead of the LiDAR, within range, inside
 the camera's horizontal field of view, and not occluded (a ray from the LiDAR to the
@@ -85,7 +85,7 @@ class GroundTruthDetector:
 
 class GroundTruthPoseSensor:
     """The vehicle's true pose as a :class:`~conesim.msgs.PoseMeasurement` (perfect
-    localisation, ``estimation = "ground_truth"``)."""
+    localisation, ``[estimation] source = "ground_truth"``)."""
 
     def __init__(self, world: World) -> None:
         self._world = world
