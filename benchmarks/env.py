@@ -77,7 +77,7 @@ def run_config(env: SlalomEnv, residual: bool, total_steps: int) -> dict[str, fl
     steps, wall_s, cpu_s, resets_s, episode_rates = 0, 0.0, 0.0, [], []
     stage_s: dict[str, float] = {}
     seed = 0
-    speed = env.scenario.vehicle.target_speed_mps
+    speed = env.scenario.controller.target_speed_mps
     zero = np.zeros(2, dtype=np.float32)
     while steps < total_steps:
         t0 = time.perf_counter()

@@ -37,7 +37,9 @@ from conesim.envs.slalom import SlalomEnv
 assert conesim.__file__.startswith({root!r}), conesim.__file__
 {policy}
 env = SlalomEnv(scenario={scenario!r}, perception="ground_truth")
-speed = env.scenario.vehicle.target_speed_mps
+sc = env.scenario
+# The speed is [controller] target_speed_mps; revisions before it, [vehicle].
+speed = getattr(sc.controller, 'target_speed_mps', None) or sc.vehicle.target_speed_mps
 steps, wall_s, seed = 0, 0.0, 0
 obs, _ = env.reset(seed=seed)
 while steps < {steps}:

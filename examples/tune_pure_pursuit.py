@@ -22,12 +22,10 @@ from conesim.scenario import load_scenario
 
 def evaluate(scenario, path, gain_s: float, speed_mps: float, seeds: list[int]) -> dict:
     """Success rate, mean return and mean time over ``seeds`` for one setting."""
-    sc = scenario.model_copy(
-        update={
-            "controller": scenario.controller.model_copy(update={"lookahead_gain_s": gain_s}),
-            "vehicle": scenario.vehicle.model_copy(update={"target_speed_mps": speed_mps}),
-        }
-    )
+    c = scenario.controller
+    pursuit = c.pure_pursuit.model_copy(update={"lookahead_gain_s": gain_s})
+    controller = c.model_copy(update={"target_speed_mps": speed_mps, "pure_pursuit": pursuit})
+    sc = scenario.model_copy(update={"controller": controller})
     env = gymnasium.make("conesim/Slalom-v0", scenario=sc, scenario_path=path, residual=True)
     wins, returns, times = 0, [], []
     zero = np.zeros(2, dtype=np.float32)

@@ -307,3 +307,14 @@ def test_override_with_nothing_returns_the_scenario_and_bad_values_fail() -> Non
     with pytest.raises(ScenarioError, match=r"slalom_2.toml: perception.source: "):
         with_overrides(scenario, path, perception="lidar_only")
     assert isinstance(with_overrides(scenario, path, estimation="gnss"), Scenario)
+
+
+def test_readme_scenario_example_validates(tmp_path: Path) -> None:
+    readme = (SCENARIO_DIR.parent / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)```", readme, re.S)
+    example = next(b for b in blocks if "[vehicle_model]" in b)
+    f = tmp_path / "readme.toml"
+    f.write_text(example, encoding="utf-8")
+    scenario, _ = load_scenario(f)
+    assert scenario.controller.target_speed_mps == 5.0
+    assert scenario.vehicle_model.wheelbase_m == 2.10
