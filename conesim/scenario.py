@@ -3,7 +3,12 @@
 A scenario is a TOML file (see ``scenarios/``). Loading validates every key against the
 pydantic models below; an unknown key, a wrong type or an out-of-range value raises
 :class:`ScenarioError` whose message names the file, the key path and what is allowed.
-The CLI prints that one line and exits with code 2.
+The CLI prints that one line and exits with code 2. The tables follow ownership: the
+world (``[vehicle]``, ``[course]``, ``[[props]]``, ``[lighting]``, ``[physics]``,
+``[sensors.*]``) and the car's software (``[vehicle_model]``, ``[perception]``,
+``[estimation]``, ``[mapping]``, ``[planner]``, ``[controller]``: the stack's
+:class:`~conesim.stack.config.StackConfig`); a key of the older layout is rejected with a
+hint naming its new place.
 
 Angles are in degrees in the file (``yaw_deg``) and radians everywhere inside.
 """
@@ -164,10 +169,12 @@ _OLD_KEYS: dict[tuple[str, ...], str] = {
     **{
         ("planner", k): f"moved: write [planner.cosine_slalom] {k}"
         for k in CosineSlalomConfig.model_fields
+        if k not in PlannerConfig.model_fields
     },
     **{
         ("controller", k): f"moved: write [controller.pure_pursuit] {k}"
         for k in PurePursuitConfig.model_fields
+        if k not in ControllerConfig.model_fields
     },
 }
 
