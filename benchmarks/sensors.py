@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from conesim.loop import component_rng  # noqa: E402
+from conesim.rng import component_rng  # noqa: E402
 from conesim.scenario import build_layout, load_scenario  # noqa: E402
 from sim.sensors.camera import Camera, CameraConfig  # noqa: E402
 from sim.sensors.lidar import REAL_POINTS_PER_S, LidarConfig, Vlp16  # noqa: E402

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from conesim.msgs import (
     VehicleCommand,
     WheelOdometry,
 )
+from conesim.rng import component_rng
 from conesim.scenario import Scenario, build_layout
 from conesim.stack.control.pure_pursuit import PurePursuitController
 from conesim.stack.estimation.base import Estimator
@@ -55,18 +55,11 @@ from sim.sensors.ground_truth import (
 )
 from sim.sensors.lidar import PointLabels, Vlp16
 from sim.vehicle import Actuation
-from sim.world import Placement, World, build_world
+from sim.world import Placement, World, build_world, cone_radius_m
 
 CONTROL_RATE_HZ = 50.0
 MAP_LABEL_RADIUS_M = 1.0
 PERCEPTION_POSE_HISTORY = 50  # control periods of estimates kept (1 s at 50 Hz)
-
-
-def component_rng(seed: int, name: str) -> np.random.Generator:
-    """An independent, reproducible random stream for one named component of a run."""
-    return np.random.default_rng(
-        np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()),))
-    )
 
 
 @dataclass
@@ -583,14 +576,3 @@ class RunResult:
             props=w.props,
             scenario_name=loop.scenario.name,
         )
-
-
-def cone_radius_m(world: World) -> np.ndarray:
-    """(N,) each cone's base half-width, from its geoms' bounding boxes."""
-    m = world.model
-    out = np.zeros(len(world.cone_body_ids))
-    for i, b in enumerate(world.cone_body_ids):
-        geoms = np.flatnonzero(m.geom_bodyid == b)
-        half = [np.abs(m.geom_pos[g, :2]).max() + m.geom_aabb[g, 3:5].max() for g in geoms]
-        out[i] = max(half) if half else 0.0
-    return out

@@ -134,6 +134,13 @@ def read_vehicle_params(model: mujoco.MjModel) -> VehicleParams:
     )
 
 
+def sun_direction(lighting: LightingConfig) -> np.ndarray:
+    """(3,) unit vector in ``map`` along which the sun's light travels: the sun shines
+    *from* (azimuth, elevation), so the direction points the other way."""
+    az, el = math.radians(lighting.sun_azimuth_deg), math.radians(lighting.sun_elevation_deg)
+    return -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
 def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
     spec.add_texture(
         name="sky",
@@ -166,15 +173,12 @@ def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
         group=0,
     )
     ground.userdata = [GROUND_REFLECTIVITY]
-    az, el = math.radians(lighting.sun_azimuth_deg), math.radians(lighting.sun_elevation_deg)
-    # The sun shines *from* (azimuth, elevation): its direction points the other way.
-    direction = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     i = lighting.sun_intensity
     spec.worldbody.add_light(
         name="sun",
         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
         pos=[0.0, 0.0, 50.0],
-        dir=direction,
+        dir=sun_direction(lighting),
         diffuse=[i, i, i],
         specular=[0.1, 0.1, 0.1],
         castshadow=lighting.shadows,
@@ -272,6 +276,17 @@ class World:
         """(N,) angle between each cone's axis and the vertical."""
         zz = self.data.xmat[self.cone_body_ids][:, 8]
         return np.arccos(np.clip(zz, -1.0, 1.0))
+
+
+def cone_radius_m(world: World) -> np.ndarray:
+    """(N,) each cone's base half-width, from its geoms' bounding boxes."""
+    m = world.model
+    out = np.zeros(len(world.cone_body_ids))
+    for i, b in enumerate(world.cone_body_ids):
+        geoms = np.flatnonzero(m.geom_bodyid == b)
+        half = [np.abs(m.geom_pos[g, :2]).max() + m.geom_aabb[g, 3:5].max() for g in geoms]
+        out[i] = max(half) if half else 0.0
+    return out
 
 
 def _attach(parent: mujoco.MjSpec, path: Path, body: str, prefix: str, pl: Placement) -> None:

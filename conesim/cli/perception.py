@@ -1,5 +1,5 @@
 """The perception verbs of ``conesim``: ``dataset``, ``train``, ``eval-classifiers``,
-``eval-detection`` (issue 4). :func:`add_perception_verbs` adds them to the parser."""
+``eval-detection``. :func:`add_perception_verbs` adds them to the parser."""
 
 from __future__ import annotations
 
@@ -8,48 +8,20 @@ import json
 from pathlib import Path
 from typing import Any
 
-EXIT_OK, EXIT_FAILED = 0, 1
-
-
-def _user_error(msg: str) -> Exception:
-    from conesim.cli import UserError
-
-    return UserError(msg)
-
-
-def _progress(label: str, total: float, quiet: bool = False):
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    return Progress(
-        TextColumn(f"[bold]{label}[/bold]"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=Console(stderr=True),
-        transient=True,
-        disable=quiet,
-    )
+from conesim.cli.common import EXIT_FAILED, EXIT_OK, UserError, fmt, load, progress_bar
+from conesim.jsonio import write_json
 
 
 def cmd_dataset(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from conesim.dataset import SPLITS, generate, write_split
+    from conesim.tools.dataset import SPLITS, generate, write_split
 
     if args.split not in SPLITS:
-        raise _user_error(f"--split: must be one of {', '.join(SPLITS)} (got {args.split!r})")
+        raise UserError(f"--split: must be one of {', '.join(SPLITS)} (got {args.split!r})")
     if args.n < 1:
-        raise _user_error(f"--n: must be >= 1 (got {args.n})")
-    with _progress(f"dataset {args.split}", args.n, args.quiet) as bar:
+        raise UserError(f"--n: must be >= 1 (got {args.n})")
+    with progress_bar(f"dataset {args.split}", args.quiet) as bar:
         task = bar.add_task("crops", total=args.n)
         arrays, meta = generate(
             args.split, args.n, args.seed, progress=lambda k: bar.update(task, completed=k)
@@ -68,16 +40,16 @@ def cmd_dataset(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from conesim.train import TrainConfig, save, train
+    from conesim.tools.train import TrainConfig, save, train
 
     data = Path(args.data)
     for split in ("train", "validation"):
         if not (data / f"{split}.npz").is_file():
-            raise _user_error(f"--data: {data / f'{split}.npz'} not found (conesim dataset)")
+            raise UserError(f"--data: {data / f'{split}.npz'} not found (conesim dataset)")
     if not 1 <= args.threads <= 2:
-        raise _user_error(f"--threads: must be 1 or 2 (got {args.threads})")
+        raise UserError(f"--threads: must be 1 or 2 (got {args.threads})")
     cfg = TrainConfig(iterations=args.iterations, threads=args.threads, l1=args.l1)
-    with _progress("train", args.iterations, args.quiet) as bar:
+    with progress_bar("train", args.quiet) as bar:
         task = bar.add_task("iterations", total=args.iterations)
         net, meta = train(
             data, args.seed, cfg, progress=lambda it, _loss: bar.update(task, completed=it)
@@ -99,12 +71,17 @@ def cmd_eval_classifiers(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from conesim.cli import write_json
-    from conesim.evaluate import THESIS, crop_grids, evaluate_classifiers, markdown_table, plot_roc
+    from conesim.tools.evaluate import (
+        THESIS,
+        crop_grids,
+        evaluate_classifiers,
+        markdown_table,
+        plot_roc,
+    )
 
     data = Path(args.data)
     if not (data / f"{args.split}.npz").is_file():
-        raise _user_error(f"--data: {data / f'{args.split}.npz'} not found (conesim dataset)")
+        raise UserError(f"--data: {data / f'{args.split}.npz'} not found (conesim dataset)")
     res = evaluate_classifiers(data, args.split)
     out = Path(args.out)
     t = Table(title=f"classifiers on {args.split} ({res['n']} crops, {res['positives']} cones)")
@@ -134,17 +111,16 @@ def cmd_eval_classifiers(args: argparse.Namespace) -> int:
 def cmd_eval_detection(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from conesim.cli import _load, write_json
-    from conesim.eval_detection import aggregate, compare_baseline, markdown_report, run_one
+    from conesim.tools.eval_detection import aggregate, compare_baseline, run_one
 
     if args.seeds < 1:
-        raise _user_error(f"--seeds: must be >= 1 (got {args.seeds})")
+        raise UserError(f"--seeds: must be >= 1 (got {args.seeds})")
     for name in args.scenarios:
-        _load(name)  # bad names: one line, exit 2
+        load(name)  # bad names: one line, exit 2
     baseline = _read_baseline(args.baseline) if args.baseline else None
     runs = []
     total = len(args.scenarios) * args.seeds
-    with _progress("eval-detection", total, args.quiet) as bar:
+    with progress_bar("eval-detection", args.quiet) as bar:
         task = bar.add_task("runs", total=total)
         for name in args.scenarios:
             for seed in range(args.seed_start, args.seed_start + args.seeds):
@@ -168,12 +144,38 @@ def cmd_eval_detection(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def markdown_report(summary: dict[str, Any]) -> str:
+    """The eval-detection summary (:func:`conesim.tools.eval_detection.aggregate`) as a
+    markdown table, one row per scenario."""
+    lines = [
+        "| scenario | seeds ok | " + " | ".join(f"cand / det recall {b}" for b in
+                                                   next(iter(summary.values()))["bins"])
+        + " | map recall (min) | false cones | sensor err med / p95 (m) | map err med / p95 (m)"
+        " | first det. range median (m) |",
+    ]  # fmt: skip
+    lines.append("|---" * (lines[0].count("|") - 1) + "|")
+    for name, s in summary.items():
+        cells = [name, f"{s['success']}/{len(s['seeds'])}"]
+        for b in s["bins"].values():
+            c, d = b["candidate_recall"], b["detection_recall"]
+            cells.append("-" if c is None else f"{c:.2f} / {d:.2f} (n={b['visible']})")
+        cells += [
+            fmt(s["map_recall_passed_min"]),
+            str(s["false_cones"]),
+            f"{fmt(s['sensor_error_median_m'], 3)} / {fmt(s['sensor_error_p95_m'], 3)}",
+            f"{fmt(s['map_error_median_m'], 3)} / {fmt(s['map_error_p95_m'], 3)}",
+            fmt(s["first_detection_range_median_m"], 1),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _read_baseline(path: str) -> dict[str, Any]:
     p = Path(path)
     try:
         return json.loads(p.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as e:
-        raise _user_error(f"--baseline: cannot read {p}: {e}") from None
+        raise UserError(f"--baseline: cannot read {p}: {e}") from None
 
 
 def add_perception_verbs(sub: Any) -> None:

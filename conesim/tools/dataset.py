@@ -32,11 +32,19 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from conesim.loop import component_rng
+from conesim.rng import component_rng
 from conesim.stack.perception.pipeline import PerceptionConfig, candidate_crops
 from sim.sensors.camera import Camera, CameraConfig
 from sim.sensors.lidar import LidarConfig, Vlp16
-from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, Placement, World, build_world
+from sim.world import (
+    CONE_KINDS,
+    PROP_KINDS,
+    LightingConfig,
+    Placement,
+    World,
+    build_world,
+    sun_direction,
+)
 
 SPLITS = ("train", "test", "validation")
 # (sun elevation deg, sun intensity, ambient) ranges per split; azimuth is uniform.
@@ -94,10 +102,6 @@ def scene_lighting(split: str, rng: np.random.Generator) -> LightingConfig:
         sun_intensity=float(rng.uniform(i0, i1)),
         ambient=float(rng.uniform(a0, a1)),
     )
-
-
-def _far_from(xy: tuple[float, float], taken: list[tuple[float, float]], d_m: float) -> bool:
-    return all(math.hypot(xy[0] - a, xy[1] - b) >= d_m for a, b in taken)
 
 
 #: the slots of the reusable scene world: cone kinds and prop kinds (with repeats)
@@ -183,12 +187,8 @@ def apply_scene(
         x, y, yaw = props.get(j, (_PARKED_X_M - 30.0 * j, 300.0, 0.0))
         m.body_pos[b] = (x, y, 0.0)
         m.body_quat[b] = _quat_z(yaw)
-    az = math.radians(lighting.sun_azimuth_deg)
-    el = math.radians(lighting.sun_elevation_deg)
     sun = m.light("sun").id
-    m.light_dir[sun] = -np.array(
-        [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
-    )
+    m.light_dir[sun] = sun_direction(lighting)
     m.light_diffuse[sun] = [lighting.sun_intensity] * 3
     m.vis.headlight.ambient = [lighting.ambient] * 3
 

@@ -27,7 +27,9 @@ from typing import Any
 import numpy as np
 
 from conesim.loop import ClosedLoop
+from conesim.msgs import Pose2D
 from conesim.scenario import load_scenario
+from conesim.tools.dataset import label_candidate
 from sim.sensors.ground_truth import GroundTruthDetector, GroundTruthDetectorConfig
 
 RANGE_BINS_M = ((0.0, 10.0), (10.0, 20.0), (20.0, 30.0), (30.0, 38.0))
@@ -36,13 +38,6 @@ MATCH_M = 0.5
 
 def bin_name(lo: float, hi: float) -> str:
     return f"{lo:g}-{hi:g}m"
-
-
-def _majority_cone(cone_index: np.ndarray) -> int:
-    hits = cone_index[cone_index >= 0]
-    if hits.size * 2 <= cone_index.size:
-        return -1
-    return int(np.bincount(hits).argmax())
 
 
 class DetectionRecorder:
@@ -59,26 +54,22 @@ class DetectionRecorder:
         self.scans = 0
 
     def __call__(self, loop: ClosedLoop) -> None:
-        dbg_dict = loop.perception_debug
-        if not dbg_dict or dbg_dict["t_s"] == self._last_t or loop.perception is None:
+        dbg = loop.autonomy.perception_debug
+        if dbg is None or dbg.t_s == self._last_t:
             return
-        self._last_t = dbg_dict["t_s"]
+        self._last_t = dbg.t_s
         self.scans += 1
-        dbg = loop.perception.last_debug
         labels = loop.latest_cloud_labels
         assert labels is not None
-        cand_cone = np.array([_majority_cone(labels.cone_index[m]) for m in dbg.members], int)
+        cand_cone = np.array([label_candidate(labels.cone_index[m]) for m in dbg.members], int)
         acc_cone = cand_cone[dbg.accepted] if len(cand_cone) else cand_cone
-        true_pose = loop.log["true_pose"][-1]
-        from conesim.msgs import Pose2D
-
-        pose = Pose2D(*true_pose)
+        pose = Pose2D(*loop.log["true_pose"][-1])
         cones_base = pose.transform_to_base(loop.world.cone_positions_xyz()[:, :2])
         lidar_x_m = float(loop.lidar.T_base_from_lidar[0, 3]) if loop.lidar else 0.0
         for i in self.visible.visible_cones():
             r = float(np.hypot(cones_base[i, 0] - lidar_x_m, cones_base[i, 1]))
             self.rows.append((r, bool((cand_cone == i).any()), bool((acc_cone == i).any())))
-        for det, i in zip(loop.last_detections, acc_cone, strict=False):
+        for det, i in zip(loop.autonomy.last_detections, acc_cone, strict=False):
             if i < 0:
                 continue
             self.sensor_err_m.append(float(np.linalg.norm(det.xy_base_m - cones_base[i])))
@@ -199,31 +190,3 @@ def compare_baseline(
         if was is not None and now is not None and now < was - tolerance:
             fails.append(f"{name}: map recall of passed cones dropped {was:.3f} -> {now:.3f}")
     return fails
-
-
-def markdown_report(summary: dict[str, Any]) -> str:
-    lines = [
-        "| scenario | seeds ok | " + " | ".join(f"cand / det recall {b}" for b in
-                                                   next(iter(summary.values()))["bins"])
-        + " | map recall (min) | false cones | sensor err med / p95 (m) | map err med / p95 (m)"
-        " | first det. range median (m) |",
-    ]  # fmt: skip
-    lines.append("|---" * (lines[0].count("|") - 1) + "|")
-    for name, s in summary.items():
-        cells = [name, f"{s['success']}/{len(s['seeds'])}"]
-        for b in s["bins"].values():
-            c, d = b["candidate_recall"], b["detection_recall"]
-            cells.append("-" if c is None else f"{c:.2f} / {d:.2f} (n={b['visible']})")
-        cells += [
-            _f(s["map_recall_passed_min"]),
-            str(s["false_cones"]),
-            f"{_f(s['sensor_error_median_m'], 3)} / {_f(s['sensor_error_p95_m'], 3)}",
-            f"{_f(s['map_error_median_m'], 3)} / {_f(s['map_error_p95_m'], 3)}",
-            _f(s["first_detection_range_median_m"], 1),
-        ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def _f(x: float | None, nd: int = 2) -> str:
-    return "-" if x is None else f"{x:.{nd}f}"

@@ -5,7 +5,7 @@ FPR, ms per crop one at a time and batched (one CPU thread), beside the thesis' 
 ``roc.png`` with the CNN's operating point; and, timed in the same run on the same crops,
 a MobileNetV2-class network written with ``torch.nn`` (untrained: only its speed
 matters), with the ratio to the CNN. Detection evaluation is in
-:mod:`conesim.eval_detection`.
+:mod:`conesim.tools.eval_detection`.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import numpy as np
 import torch
 from torch import nn
 
-from conesim.dataset import load_split
 from conesim.stack.perception.classifiers import CropClassifier, make_classifier
 from conesim.stack.perception.config import CLASSIFIER_NAMES, DEFAULT_WEIGHTS
-from conesim.train import rates, roc_curve
+from conesim.tools.dataset import load_split
+from conesim.tools.roc import rates, roc_curve
 
 #: the thesis' table (accuracy %, TPR %, FPR %, ms per image); triangle = "Angle"
 THESIS = {

@@ -1,7 +1,7 @@
 """Seed sweeps: one scenario, N seeds, in parallel; success rate with its 95 % interval.
 
 Each seed is one independent :class:`~conesim.loop.ClosedLoop` run (the run's randomness
-is split per component from the seed, ``conesim.loop.component_rng``), so a seed's
+is split per component from the seed, :func:`conesim.rng.component_rng`), so a seed's
 result depends only on the scenario and the seed, never on the worker count, the order
 runs finish in, or the backend. Results are always reported in seed order.
 
@@ -29,6 +29,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from conesim.jsonio import write_json
+from conesim.msgs import wrap_angle
 
 Z_95 = 1.959963984540054
 
@@ -85,7 +88,7 @@ def run_one(
     result = ClosedLoop(scenario, path, seed=seed).run(duration_s)
     m = result.metrics
     err = np.hypot(*(result.est_traj[:, :2] - result.true_traj[:, :2]).T)
-    dyaw = (result.est_traj[:, 2] - result.true_traj[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    dyaw = wrap_angle(result.est_traj[:, 2] - result.true_traj[:, 2])
     rec: dict[str, Any] = {k: m[k] for k in RUN_FIELDS if k in m}
     rec.update(
         seed=int(seed),
@@ -224,12 +227,9 @@ def sweep(
 
 def write_outputs(result: SweepResult, out_dir: Path, meta: dict[str, Any]) -> tuple[Path, Path]:
     """Writes ``sweep.json`` (summary, meta, per-seed records) and ``sweep.csv``."""
-    import json
-
     out_dir.mkdir(parents=True, exist_ok=True)
     js, cs = out_dir / "sweep.json", out_dir / "sweep.csv"
-    doc = {"summary": result.summary, "meta": meta, "runs": result.records}
-    js.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    write_json(js, {"summary": result.summary, "meta": meta, "runs": result.records})
     with cs.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(RUN_FIELDS)

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-ASSETS = Path(__file__).resolve().parents[1] / "assets"
+ASSETS = Path(__file__).resolve().parents[2] / "assets"
 FAMILIES = ("erod", "cones", "props")
 SCENES = sorted(ASSETS.glob("*/scene.xml"))
 MODELS = sorted(

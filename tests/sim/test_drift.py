@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conesim.loop import component_rng
+from conesim.rng import component_rng
 from sim.sensors.delay import DelayLine, period_ticks
 from sim.sensors.drift import GnssConfig, GnssModel, VioDriftConfig, VioDriftModel
 from sim.sensors.encoders import bicycle_steer_from_wheels, quantise

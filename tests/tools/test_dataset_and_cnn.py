@@ -4,13 +4,14 @@ freshly generated validation set, and deterministic training."""
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from conesim.dataset import (
+from conesim.rng import component_rng
+from conesim.stack.perception.classifiers import make_classifier
+from conesim.tools.dataset import (
     generate,
     label_candidate,
     load_split,
@@ -19,11 +20,8 @@ from conesim.dataset import (
     shows_a_cone,
     write_split,
 )
-from conesim.loop import component_rng
-from conesim.stack.perception.classifiers import make_classifier
-from conesim.train import TrainConfig, operating_threshold, train
+from conesim.tools.train import TrainConfig, train
 
-FIXTURE = Path(__file__).parent / "fixtures" / "crops40.npz"
 FRESH_SEED = 1234  # not the shipped data's seed 0: other scenes
 
 
@@ -82,18 +80,9 @@ def test_shows_a_cone():
     assert not shows_a_cone(box, np.zeros((0, 4)))
 
 
-def test_operating_threshold_highest_tpr_at_low_fpr():
-    p = np.array([0.9, 0.8, 0.7, 0.6, 0.5, 0.4])
-    y = np.array([1, 1, 0, 1, 1, 0])
-    # FPR <= 0: the lowest threshold before the first negative (0.7) is 0.8 -> TPR 2/4
-    assert operating_threshold(p, y, 0.0) == 0.8
-    # FPR <= 0.5 (one of two negatives): down to 0.5 -> TPR 4/4
-    assert operating_threshold(p, y, 0.5) == 0.5
-
-
-def test_training_is_deterministic(tmp_path):
+def test_training_is_deterministic(tmp_path, crops40_npz):
     for split in ("train", "validation"):
-        shutil.copy(FIXTURE, tmp_path / f"{split}.npz")
+        shutil.copy(crops40_npz, tmp_path / f"{split}.npz")
     cfg = TrainConfig(iterations=15, batch=16)
     net_a, meta_a = train(tmp_path, seed=0, config=cfg)
     net_b, meta_b = train(tmp_path, seed=0, config=cfg)

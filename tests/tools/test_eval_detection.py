@@ -7,7 +7,7 @@ import json
 import pytest
 
 from conesim.cli import main
-from conesim.eval_detection import compare_baseline
+from conesim.tools.eval_detection import compare_baseline
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from conesim.cli import main
-from conesim.sweep import RUN_FIELDS, ray_available, summarise, sweep, wilson_interval
+from conesim.tools.sweep import RUN_FIELDS, ray_available, summarise, sweep, wilson_interval
 
 SCENARIO = "slalom_2_vio_drift"
 DURATION_S = 2.0  # enough to map both cones and start the slalom; keeps the test short

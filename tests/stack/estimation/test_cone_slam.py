@@ -50,7 +50,7 @@ def test_landmarks_pull_an_offset_pose_back() -> None:
 
 def _final_errors(loop: ClosedLoop) -> tuple[float, float]:
     true = loop.world.vehicle_pose()
-    est = loop.estimator.pose()
+    est = loop.autonomy.pose
     vio = loop.estimation_sensors[0].model.estimate  # the drifting input, same run
     e_out = math.hypot(est.x_m - true.x_m, est.y_m - true.y_m)
     e_in = math.hypot(vio[0] - true.x_m, vio[1] - true.y_m)
@@ -66,7 +66,7 @@ def test_cone_slam_reduces_the_final_pose_error_of_its_vio_input() -> None:
     # within the error the first-mapped cones were placed with (well under a metre here).
     assert e_in > 2.0, e_in
     assert e_out < 0.5 * e_in, (e_in, e_out)
-    assert loop.estimator.n_updates > 100
+    assert loop.autonomy.estimator.n_updates > 100
     assert result.metrics["cones_hit"] == 0
 
 

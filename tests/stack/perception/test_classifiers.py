@@ -3,8 +3,6 @@ by ``conesim dataset``: 20 cones, 20 negatives), and the batched interface."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -19,12 +17,10 @@ from conesim.stack.perception.classifiers import (
 )
 from conesim.stack.perception.config import ColourConfig, TriangleConfig
 
-FIXTURE = Path(__file__).parent / "fixtures" / "crops40.npz"
-
 
 @pytest.fixture(scope="module")
-def fixture():
-    with np.load(FIXTURE) as z:
+def fixture(crops40_npz):
+    with np.load(crops40_npz) as z:
         return z["crops"], z["labels"].astype(bool), z["cone_kind"]
 
 

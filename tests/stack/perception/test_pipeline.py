@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from conesim.loop import component_rng
 from conesim.msgs import Pose2D
+from conesim.rng import component_rng
 from conesim.stack.perception.config import PerceptionConfig
 from conesim.stack.perception.pipeline import PerceptionPipeline, lidar_to_now, pose_at
 from sim.sensors.camera import Camera, CameraConfig

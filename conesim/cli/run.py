@@ -1,0 +1,274 @@
+"""``conesim run`` and ``conesim validate``; :class:`SensorRecorder` (``--record-sensors``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from conesim.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_OK,
+    UserError,
+    add_override_args,
+    fmt,
+    load,
+)
+from conesim.jsonio import write_json
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    console = Console(soft_wrap=True)
+    bad = 0
+    for f in args.files:
+        try:
+            scenario, path = load(f)
+        except UserError as e:
+            console.print(f"[red]invalid[/red] {e}", highlight=False)
+            bad += 1
+            continue
+        console.print(f"[green]ok[/green] {path} ({scenario.name})", highlight=False)
+    return EXIT_BAD_INPUT if bad else EXIT_OK
+
+
+def _summary_table(m: dict[str, Any]):
+    from rich.table import Table
+
+    t = Table(title=f"{m['scenario']} - seed {m['seed']}", show_header=True)
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+    verdict = "[green]yes[/green]" if m["success"] else "[red]no[/red]"
+    rows = [
+        ("success", verdict),
+        ("cones passed / total", f"{m['cones_passed']} / {m['cones_total']}"),
+        ("cones hit", str(m["cones_hit"])),
+        ("wrong side", str(m["wrong_side"])),
+        (
+            "cones mapped (false, twice)",
+            f"{m['cones_mapped']} ({m['false_cones_in_map']}, {m['duplicate_cones_in_map']})",
+        ),
+        (
+            "map error median / max (m)",
+            f"{fmt(m['map_error_median_m'], 3)} / {fmt(m['map_error_max_m'], 3)}",
+        ),
+        ("min clearance (m)", fmt(m["min_clearance_m"])),
+        (
+            "lateral error mean / max (m)",
+            f"{fmt(m['lateral_error_mean_m'])} / {fmt(m['lateral_error_max_m'])}",
+        ),
+        ("distance (m)", fmt(m["distance_m"], 1)),
+        ("sim time (s)", fmt(m["sim_time_s"], 1)),
+        ("real-time factor", fmt(m["real_time_factor"], 1)),
+    ]
+    for k, v in m["timing_ms"].items():
+        rows.append((f"  {k} (ms/call)", fmt(v, 3)))
+    for k, v in rows:
+        t.add_row(k, v)
+    return t
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from conesim.loop import ClosedLoop
+    from conesim.viz.map_plot import plot_map
+
+    scenario, path = load(args.scenario, args)
+    if args.duration is not None and args.duration <= 0:
+        raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
+    console = Console(stderr=True)
+    observers = []
+    if args.record_sensors:
+        if args.sensors_every <= 0:
+            raise UserError(f"--sensors-every: must be > 0 seconds (got {args.sensors_every})")
+        observers.append(SensorRecorder(Path(args.record_sensors), args.sensors_every))
+    viz = _viz_observers(args, console)
+    observers.extend(viz.values())
+    want_sensors = bool(args.record_sensors or args.viewer or args.record)
+    loop = ClosedLoop(
+        scenario, path, seed=args.seed, observers=observers, sensors=True if want_sensors else None
+    )
+    duration = scenario.duration_s if args.duration is None else args.duration
+    with Progress(
+        TextColumn(f"[bold]{scenario.name}[/bold] seed {loop.seed}"),
+        BarColumn(),
+        TextColumn("{task.completed:.1f}/{task.total:.1f} s sim"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=args.quiet,
+    ) as bar:
+        task = bar.add_task("run", total=duration)
+        result = loop.run(duration, progress=lambda t, _d: bar.update(task, completed=t))
+    out = Path(args.out)
+    write_json(out / "results.json", result.metrics)
+    plot_map(result, out / "map.png")
+    written = [out / "results.json", out / "map.png", *_write_viz(viz, loop, out, console)]
+    Console().print(_summary_table(result.metrics))
+    Console().print(f"wrote {', '.join(str(w) for w in written)}", highlight=False)
+    _keep_viewer_open(viz.get("viewer"), console)
+    return EXIT_OK if (result.metrics["success"] or not args.check) else EXIT_FAILED
+
+
+def _viz_observers(args: argparse.Namespace, console) -> dict[str, Any]:
+    """The loop observers for the plots, ``--viewer`` and ``--record``."""
+    from conesim.viz.plots import PlotRecorder
+
+    if args.record_every < 1:
+        raise UserError(f"--record-every: must be >= 1 (got {args.record_every})")
+    viz: dict[str, Any] = {"plots": PlotRecorder()}
+    if args.record:
+        from conesim.viz.meshcat_viewer import MeshcatRecorder
+
+        viz["recorder"] = MeshcatRecorder(every=args.record_every, path=args.record)
+    if args.viewer:
+        from conesim.viz.meshcat_viewer import MeshcatViewer
+
+        viz["viewer"] = MeshcatViewer()
+        console.print(f"viewer (127.0.0.1 only): {viz['viewer'].url}", highlight=False)
+    return viz
+
+
+def _write_viz(viz: dict[str, Any], loop: Any, out: Path, console) -> list[Path]:
+    """Writes camera.png, timeline.png and the replay; returns what was written."""
+    written = [viz["plots"].timeline_png(loop, out / "timeline.png")]
+    try:
+        cam = viz["plots"].camera_png(loop, out / "camera.png")
+    except Exception as e:  # no OpenGL (EGL/OSMesa) here: the run itself is still valid
+        console.print(f"camera.png skipped: cannot render ({type(e).__name__}: {e})")
+        cam = None
+    if cam is not None:
+        written.append(cam)
+    if "recorder" in viz:
+        rec = viz["recorder"].save()
+        written.append(rec)
+        console.print(f"replay: {rec} ({rec.stat().st_size / 1e6:.1f} MB)", highlight=False)
+    return written
+
+
+def _keep_viewer_open(viewer: Any, console) -> None:
+    if viewer is None:
+        return
+    if sys.stdin.isatty():
+        console.print(f"run finished; the viewer stays at {viewer.url} - press Enter to quit")
+        try:
+            input()
+        except (EOFError, KeyboardInterrupt):
+            pass
+    viewer.close()
+
+
+class SensorRecorder:
+    """An observer writing, every ``every_s`` of sim time, the latest LiDAR scan
+    (``NNNNN_cloud.npz``: xyz_m, intensity, ring, t_s, stamp_s, T_base_from_lidar and the
+    truth labels geom_id, cone_index, prop_index) and a camera frame (``NNNNN_frame.png``
+    with ``NNNNN_frame.json``: K, T_cam_from_lidar, t_s, cone boxes)."""
+
+    def __init__(self, out_dir: Path, every_s: float) -> None:
+        self.out_dir = out_dir
+        self.every_s = every_s
+        self._next_s = 0.0
+        self._count = 0
+        out_dir.mkdir(parents=True, exist_ok=True)
+
+    def __call__(self, loop: Any) -> None:
+        import cv2
+        import numpy as np
+
+        cloud, labels = loop.latest_cloud, loop.latest_cloud_labels
+        if not loop.new_cloud or cloud is None or cloud.stamp_s < self._next_s - 1e-9:
+            return
+        self._next_s = cloud.stamp_s + self.every_s
+        stem = self.out_dir / f"{self._count:05d}"
+        self._count += 1
+        np.savez_compressed(
+            f"{stem}_cloud.npz",
+            xyz_m=cloud.xyz_m,
+            intensity=cloud.intensity,
+            ring=cloud.ring,
+            t_s=cloud.t_s,
+            stamp_s=cloud.stamp_s,
+            T_base_from_lidar=cloud.T_base_from_lidar,
+            geom_id=labels.geom_id,
+            cone_index=labels.cone_index,
+            prop_index=labels.prop_index,
+        )
+        if loop.camera is None:
+            return
+        frame = loop.camera.render()
+        cv2.imwrite(f"{stem}_frame.png", frame.rgb[:, :, ::-1])
+        boxes = loop.camera.cone_boxes()
+        meta = {
+            "t_s": frame.t_s,
+            "K": frame.K,
+            "T_cam_from_lidar": frame.T_cam_from_lidar,
+            "cone_index": boxes.cone_index,
+            "cone_boxes_px": boxes.boxes_px,
+            "cone_range_m": boxes.range_m,
+        }
+        write_json(Path(f"{stem}_frame.json"), meta)
+
+
+def add_run_verbs(sub: Any) -> None:
+    """Adds ``run`` and ``validate``."""
+    r = sub.add_parser(
+        "run",
+        help="run a scenario headless and write results.json + map.png",
+        description="Run one scenario closed loop, headless. SCENARIO is a "
+        "file or a name in scenarios/ (e.g. slalom_10).",
+    )
+    r.add_argument("scenario", metavar="SCENARIO")
+    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    add_override_args(r)
+    r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
+    r.add_argument("--duration", type=float, default=None, help="override duration_s")
+    r.add_argument("--check", action="store_true", help="exit 1 if the run is not a success")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument(
+        "--record-sensors",
+        metavar="DIR",
+        default=None,
+        help="turn the LiDAR and camera on and write scans (npz, with truth labels) and "
+        "frames (png + json with K and cone boxes) to DIR",
+    )
+    r.add_argument(
+        "--sensors-every",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="with --record-sensors: one scan and one frame every S sim seconds (default 1)",
+    )
+    r.add_argument(
+        "--viewer",
+        action="store_true",
+        help="show the run live in meshcat (a server on 127.0.0.1 only; prints its URL); "
+        "the run is paced to real time",
+    )
+    r.add_argument(
+        "--record",
+        metavar="FILE.html",
+        default=None,
+        help="write a self-contained animated 3D replay (opens in a browser, no server)",
+    )
+    r.add_argument(
+        "--record-every",
+        type=int,
+        default=5,
+        metavar="N",
+        help="with --record: one replay frame every N control periods (default 5 = 10 Hz); "
+        "larger makes smaller files",
+    )
+    r.set_defaults(func=cmd_run)
+
+    v = sub.add_parser(
+        "validate",
+        help="check scenario files without running them",
+        description="Validate scenario files; exit 2 if any is malformed.",
+    )
+    v.add_argument("files", nargs="+", metavar="FILE")
+    v.set_defaults(func=cmd_validate)

@@ -1,0 +1,113 @@
+"""``conesim sweep``: one scenario over N seeds; the success rate with its 95 % interval."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from conesim.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    UserError,
+    add_override_args,
+    fmt,
+    load,
+    overrides,
+)
+
+
+def add_sweep_verb(sub: Any) -> None:
+    """Adds ``sweep``."""
+    s = sub.add_parser(
+        "sweep",
+        help="run a scenario over N seeds in parallel; success rate with a 95%% interval",
+        description="Run SCENARIO for seeds START..START+N-1 (a local process pool, or Ray "
+        "with --backend ray), print the success rate with its Wilson 95%% interval, cones "
+        "hit per run and the clearance distribution, and write DIR/sweep.json and "
+        "DIR/sweep.csv. Per-seed results do not depend on --workers or --backend. Ray is "
+        "only started with --backend ray; a local Ray instance listens on all interfaces.",
+    )
+    s.add_argument("scenario", metavar="SCENARIO")
+    s.add_argument("--seeds", type=int, default=30, help="number of seeds (default 30)")
+    add_override_args(s)
+    s.add_argument("--seed-start", type=int, default=0, help="first seed (default 0)")
+    s.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    s.add_argument("--backend", default="local", help="local (default) or ray")
+    s.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
+    s.add_argument("--duration", type=float, default=None, help="override duration_s")
+    s.add_argument(
+        "--min-success-rate", type=float, default=None, help="exit 1 if the rate is below"
+    )
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_sweep)
+
+
+def _check_sweep_args(args: argparse.Namespace) -> None:
+    from conesim.tools.sweep import ray_available
+
+    if args.seeds < 1:
+        raise UserError(f"--seeds: must be >= 1 (got {args.seeds})")
+    if args.seed_start < 0:
+        raise UserError(f"--seed-start: must be >= 0 (got {args.seed_start})")
+    if args.workers < 1:
+        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
+    if args.backend not in ("local", "ray"):
+        raise UserError(f"--backend: must be one of local, ray (got {args.backend!r})")
+    if args.backend == "ray" and not ray_available():
+        raise UserError('--backend ray: ray is not installed (pip install -e ".[ray]")')
+    if args.duration is not None and args.duration <= 0:
+        raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+    from rich.table import Table
+
+    from conesim.tools.sweep import sweep, write_outputs
+
+    _check_sweep_args(args)
+    scenario, path = load(args.scenario, args)
+    seeds = list(range(args.seed_start, args.seed_start + args.seeds))
+    with Progress(
+        f"[bold]{scenario.name}[/bold] sweep",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+        disable=args.quiet,
+    ) as bar:
+        task = bar.add_task("sweep", total=len(seeds))
+        result = sweep(
+            path,
+            seeds,
+            args.workers,
+            args.backend,
+            args.duration,
+            lambda: bar.advance(task),
+            overrides=overrides(args),
+        )
+    meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
+    meta["overrides"] = overrides(args)
+    meta["backend"] = args.backend
+    js, cs = write_outputs(result, Path(args.out), meta)
+    s = result.summary
+    lo, hi = s["success_rate_ci95"]
+    t = Table(title=f"{scenario.name} - {s['runs']} seeds")
+    t.add_column("metric")
+    t.add_column("value", justify="right")
+    t.add_row("success", f"{s['successes']} / {s['runs']} = {100 * s['success_rate']:.0f} %")
+    t.add_row("95 % interval (Wilson)", f"{100 * lo:.0f} - {100 * hi:.0f} %")
+    t.add_row("cones hit per run (mean)", f"{s['cones_hit_per_run_mean']:.2f}")
+    hist = s["cones_hit_per_run_hist"]
+    t.add_row("runs by cones hit", ", ".join(f"{k}: {v}" for k, v in hist.items()))
+    for name in ("min_clearance_m", "final_position_error_m"):
+        q = s[name]
+        qs = " / ".join(fmt(q[k]) for k in ("p5", "p50", "p95"))
+        t.add_row(f"{name} p5 / p50 / p95", qs)
+    Console().print(t)
+    Console().print(f"wrote {js} and {cs}", highlight=False)
+    low = args.min_success_rate is not None and s["success_rate"] < args.min_success_rate
+    return EXIT_FAILED if low else EXIT_OK
