@@ -16,7 +16,7 @@ import argparse
 import gymnasium
 import numpy as np
 
-import conesim  # noqa: F401  (registers conesim/Slalom-v0)
+import conesim.envs  # noqa: F401  (registers conesim/Slalom-v0)
 
 
 def episode(env: gymnasium.Env, seed: int, policy) -> tuple[float, bool]:

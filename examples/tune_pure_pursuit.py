@@ -16,7 +16,7 @@ import itertools
 import gymnasium
 import numpy as np
 
-import conesim  # noqa: F401  (registers conesim/Slalom-v0)
+import conesim.envs  # noqa: F401  (registers conesim/Slalom-v0)
 from conesim.scenario import load_scenario
 
 

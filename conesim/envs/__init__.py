@@ -1,5 +1,20 @@
 """Gymnasium environments: ``conesim/Slalom-v0`` (:mod:`conesim.envs.slalom`).
 
-They are registered with Gymnasium when ``conesim`` is imported; this package itself
-imports nothing heavy, so ``gymnasium.make`` loads the env module only when asked.
+Importing this package registers them with Gymnasium, with a string entry point: the env
+module (and the closed loop behind it) loads only on ``gymnasium.make``. Without an
+import first, ``gymnasium.make("conesim.envs:conesim/Slalom-v0")`` imports this package
+itself (Gymnasium's ``module:id`` form).
 """
+
+import gymnasium
+
+#: the env's time limit, applied by Gymnasium's ``TimeLimit``: 40 s at 20 Hz, the same
+#: as :data:`conesim.envs.slalom.MAX_EPISODE_STEPS` (not imported: that loads the loop)
+SLALOM_MAX_EPISODE_STEPS = 800
+
+if "conesim/Slalom-v0" not in gymnasium.registry:  # a worker process may have it already
+    gymnasium.register(
+        id="conesim/Slalom-v0",
+        entry_point="conesim.envs.slalom:SlalomEnv",
+        max_episode_steps=SLALOM_MAX_EPISODE_STEPS,
+    )

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
-import conesim  # noqa: F401  (registers conesim/Slalom-v0)
+import conesim.envs  # noqa: F401  (registers conesim/Slalom-v0)
 from conesim.envs.slalom import SlalomEnv
 
 ENV_ID = "conesim/Slalom-v0"
