@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import mujoco
 import numpy as np
 
 from conesim.msgs import VehicleCommand
@@ -136,9 +135,3 @@ class Actuation:
         """Advances the servo and drive by one physics step and writes ``data.ctrl``."""
         controls, _ = self.plan(1)
         self._data.ctrl[self.actuator_ids] = controls[0]
-
-
-def step_physics(world: World, actuation: Actuation) -> None:
-    """One physics step with the actuation applied first."""
-    actuation.step()
-    mujoco.mj_step(world.model, world.data)

@@ -248,7 +248,7 @@ class _Scene:
         d = w.data
         for b in self._ego_ids:
             self.sink.transform(f"car/{b}", scene3d.body_pose(d, b))
-        est = loop.estimator.pose()
+        est = loop.autonomy.pose
         z = float(d.xpos[w.chassis_body_id][2])
         self.sink.transform("ghost", _pose_matrix(est.x_m, est.y_m, est.yaw_rad, z))
         self._update_cones(loop)
@@ -256,7 +256,7 @@ class _Scene:
 
     def _update_cones(self, loop) -> None:
         d = loop.world.data
-        hit = np.asarray(loop.touched, bool) | (np.asarray(loop.max_tilt_rad) > 0.35)
+        hit = loop.referee.hit
         for i, b in enumerate(loop.world.cone_body_ids):
             T = scene3d.body_pose(d, int(b))
             last = self._cone_T.get(i)
@@ -265,7 +265,7 @@ class _Scene:
                 self._cone_T[i] = T
             if hit[i] and i not in self._hit:
                 self._hit.add(i)
-                x, y = loop.initial_cones_xyz[i, :2]
+                x, y = loop.referee.initial_cones_xyz_m[i, :2]
                 ring = ribbon(_circle(x, y, 0.45), 0.12, 0.05)
                 self.sink.replace(f"hit/{i}", _mesh_obj(ring, color=0xFF0000))
 
@@ -276,10 +276,10 @@ class _Scene:
         return True
 
     def _update_layers(self, loop) -> None:
-        path = loop.path.xy_map_m
+        path = loop.autonomy.path.xy_map_m
         if self._changed("path", path) and len(path) >= 2:
             self.sink.replace("planned", _mesh_obj(ribbon(path, 0.15, 0.03), color=0x22CC22))
-        mapped = loop.cone_map.cones_xy_map_m
+        mapped = loop.autonomy.cone_map.cones_xy_map_m
         if len(mapped) != self._seen.get("n_mapped", 0):
             self._seen["n_mapped"] = len(mapped)
             self.sink.replace("mapped", _mesh_obj(crosses(mapped), color=0x1A237E))
@@ -303,7 +303,7 @@ class _Scene:
             self.sink.append("driven_true", _mesh_obj(ribbon(true, 0.06, 0.032), color=0x222222))
 
     def _update_cloud(self, loop) -> None:
-        cloud = getattr(loop, "latest_cloud", None)
+        cloud = loop.latest_cloud
         if cloud is None or not self._changed("cloud", cloud) or not self.sink.want_cloud(loop):
             return
         xyz = np.asarray(cloud.xyz_m, dtype=np.float64).reshape(-1, 3)
@@ -326,11 +326,11 @@ class _Scene:
         return T_map_base @ np.asarray(cloud.T_base_from_lidar, dtype=np.float64)
 
     def _update_detections(self, loop) -> None:
-        dbg = getattr(loop, "perception_debug", None)
-        if isinstance(dbg, dict) and "accepted" in dbg and self._changed("debug", dbg.get("t_s")):
-            cand = np.asarray(dbg.get("candidates_xyz_lidar_m", np.zeros((0, 3)))).reshape(-1, 3)
-            acc = np.asarray(dbg.get("accepted", np.zeros(len(cand), bool)), bool)
-            cloud = getattr(loop, "latest_cloud", None)
+        dbg = loop.autonomy.perception_debug
+        if dbg is not None and self._changed("debug", dbg.t_s):
+            cand = np.asarray(dbg.candidates_xyz_lidar_m).reshape(-1, 3)
+            acc = np.asarray(dbg.accepted, bool)
+            cloud = loop.latest_cloud
             T = self._map_from_lidar(loop, cloud) if cloud is not None else None
             if T is not None and len(cand):
                 world = cand @ T[:3, :3].T + T[:3, 3]
@@ -339,7 +339,7 @@ class _Scene:
                     seg = box_wireframe(world[sel], CONE_BOX_M)
                     obj = mg.LineSegments(mg.PointsGeometry(seg), mg.LineBasicMaterial(color=col))
                     self.sink.replace(key, obj)
-        dets = loop.last_detections
+        dets = loop.autonomy.last_detections
         if self._changed("dets", dets):
             pose = loop.world.vehicle_pose()
             xy = pose.transform_to_map(np.array([x.xy_base_m for x in dets]).reshape(-1, 2))

@@ -17,20 +17,39 @@ import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 import mujoco
 import numpy as np
 
 from conesim import metrics
+from sim.sensors.camera import CAMERA_NAME, camera_pose, intrinsics, project_points
+from sim.world import cone_radius_m
+
+if TYPE_CHECKING:
+    from conesim.stack.perception.pipeline import PerceptionDebug
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-CAMERA_NAME = "front_camera"
 NEAR_M, FAR_M = 4.0, 20.0  # cones count as "in view" for the snapshot between these ranges
-_MJ_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
+MIN_DEPTH_M = 0.05  # a box is drawn only if all its points are this far in front of the camera
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """The perception stage's candidate boxes of one scan (copies)."""
+
+    boxes_px: np.ndarray  # (N, 4) u0, v0, u1, v1 in the sensor camera's full image
+    scores: np.ndarray  # (N,) classifier scores
+    accepted: np.ndarray  # (N,) bool
+
+    @classmethod
+    def of(cls, dbg: PerceptionDebug) -> _Candidates:
+        boxes = np.array(dbg.boxes_px, dtype=float).reshape(-1, 4)
+        return cls(boxes, np.array(dbg.scores, dtype=float), np.array(dbg.accepted, bool))
 
 
 @dataclass
@@ -38,7 +57,7 @@ class _Snapshot:
     qpos: np.ndarray
     t_s: float
     score: float
-    debug: dict | None
+    candidates: _Candidates | None
 
 
 @dataclass
@@ -49,28 +68,6 @@ class _Timeline:
     accepted: list[float] = field(default_factory=list)
 
 
-def intrinsics(width_px: int, height_px: int, fovy_rad: float) -> np.ndarray:
-    """Square-pixel pinhole K of a centred MuJoCo camera of vertical field ``fovy``."""
-    f = 0.5 * height_px / math.tan(0.5 * fovy_rad)
-    return np.array([[f, 0.0, (width_px - 1) / 2.0], [0.0, f, (height_px - 1) / 2.0], [0, 0, 1]])
-
-
-def camera_pose(model: mujoco.MjModel, data: mujoco.MjData, cam_id: int) -> np.ndarray:
-    """4x4 ``T_world_from_optical`` (optical: x right, y down, z forward)."""
-    T = np.eye(4)
-    T[:3, :3] = data.cam_xmat[cam_id].reshape(3, 3) @ _MJ_FROM_OPTICAL
-    T[:3, 3] = data.cam_xpos[cam_id]
-    return T
-
-
-def project(K: np.ndarray, T_world_from_cam: np.ndarray, xyz_world: np.ndarray) -> np.ndarray:
-    """(N, 3) world points -> (N, 2) pixels; points behind the camera give NaN."""
-    T = np.linalg.inv(T_world_from_cam)
-    p = np.asarray(xyz_world, dtype=np.float64).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
-    z = np.where(p[:, 2] > 0.05, p[:, 2], np.nan)
-    return (p @ K.T)[:, :2] / z[:, None]
-
-
 def cone_boxes_px(K, T_world_from_cam, cones_xyz, radius_m, height_m) -> np.ndarray:
     """(N, 4) u0, v0, u1, v1 image boxes of upright cones (bounding cylinders); NaN rows
     for cones behind the camera."""
@@ -79,8 +76,8 @@ def cone_boxes_px(K, T_world_from_cam, cones_xyz, radius_m, height_m) -> np.ndar
     for i, (c, r, h) in enumerate(zip(cones_xyz, radius_m, height_m, strict=True)):
         ring = np.column_stack([r * np.cos(ang), r * np.sin(ang), np.zeros_like(ang)])
         pts = np.vstack([ring, ring + [0, 0, h]]) + [c[0], c[1], 0.0]
-        uv = project(K, T_world_from_cam, pts)
-        if np.isfinite(uv).all():
+        uv, depth_m = project_points(K, T_world_from_cam, pts)
+        if (depth_m > MIN_DEPTH_M).all():
             out[i] = [*uv.min(axis=0), *uv.max(axis=0)]
     return out
 
@@ -104,36 +101,35 @@ class PlotRecorder:
 
     def __call__(self, loop) -> None:
         tl = self.timeline
+        detections = loop.autonomy.last_detections
         tl.t_s.append(float(loop.world.data.time))
-        tl.detections.append(len(loop.last_detections))
-        dbg = getattr(loop, "perception_debug", None)
-        dbg = dbg if isinstance(dbg, dict) and "accepted" in dbg else None
+        tl.detections.append(len(detections))
+        dbg = loop.autonomy.perception_debug
         if dbg is not None:
-            acc = np.asarray(dbg["accepted"], bool)
-            tl.candidates.append(float(len(acc)))
-            tl.accepted.append(float(acc.sum()))
+            tl.candidates.append(float(len(dbg.accepted)))
+            tl.accepted.append(float(np.sum(dbg.accepted)))
         else:
             tl.candidates.append(np.nan)
             tl.accepted.append(np.nan)
         self._maybe_snapshot(loop, dbg)
 
-    def _maybe_snapshot(self, loop, dbg: dict | None) -> None:
+    def _maybe_snapshot(self, loop, dbg: PerceptionDebug | None) -> None:
         if dbg is not None:
-            fresh = dbg.get("t_s") != self._last_debug_t
-            self._last_debug_t = dbg.get("t_s")
+            fresh = dbg.t_s != self._last_debug_t
+            self._last_debug_t = dbg.t_s
             if not fresh:
                 return
-            xyz = np.asarray(dbg.get("candidates_xyz_lidar_m")).reshape(-1, 3)
-            r = np.linalg.norm(xyz[:, :2], axis=1)[np.asarray(dbg["accepted"], bool)]
+            xyz = np.asarray(dbg.candidates_xyz_lidar_m).reshape(-1, 3)
+            r = np.linalg.norm(xyz[:, :2], axis=1)[np.asarray(dbg.accepted, bool)]
         else:
-            r = np.array([d.range_m for d in loop.last_detections])
+            r = np.array([d.range_m for d in loop.autonomy.last_detections])
         # Cones in range count 1 each, plus up to 1 the closer they are.
         r = r[(r > NEAR_M) & (r < FAR_M)]
         n = float(np.sum(1.0 + (FAR_M - r) / FAR_M))
         if n > 0 and (self.snapshot is None or n > self.snapshot.score):
             d = loop.world.data
-            debug = {k: np.array(v, copy=True) for k, v in dbg.items()} if dbg else None
-            self.snapshot = _Snapshot(d.qpos.copy(), float(d.time), n, debug)
+            cands = _Candidates.of(dbg) if dbg is not None else None
+            self.snapshot = _Snapshot(d.qpos.copy(), float(d.time), n, cands)
 
     # -- camera.png --------------------------------------------------------------
     def camera_png(self, loop, out_path: Path | str, width_px: int = 960) -> Path | None:
@@ -142,9 +138,9 @@ class PlotRecorder:
         if snap is None:
             return None
         m, w = loop.world.model, loop.world
-        cam = getattr(loop, "camera", None)
-        full_w = int(getattr(cam, "width_px", 1920))
-        full_h = int(getattr(cam, "height_px", 1080))
+        cam = loop.camera  # None without sensors: the default 1920 x 1080 image
+        full_w = cam.width_px if cam is not None else 1920
+        full_h = cam.height_px if cam is not None else 1080
         height_px = round(width_px * full_h / full_w)
         scale = width_px / full_w
         cam_id = m.camera(CAMERA_NAME).id
@@ -160,12 +156,12 @@ class PlotRecorder:
             rgb = r.render().copy()
         fig, ax = plt.subplots(figsize=(width_px / 100, height_px / 100 + 0.5), dpi=100)
         ax.imshow(rgb)
-        if snap.debug is not None:
-            title = self._draw_debug(ax, snap.debug, scale)
+        if snap.candidates is not None:
+            title = self._draw_candidates(ax, snap.candidates, scale)
         else:
-            T = camera_pose(m, data, cam_id)
+            T = camera_pose(data, cam_id)
             xyz = data.xpos[w.cone_body_ids]
-            radius = np.array([_cone_radius(m, b) for b in w.cone_body_ids])
+            radius = cone_radius_m(w)
             boxes = cone_boxes_px(K, T, xyz, radius, cone_heights_m(m, w.cone_body_ids))
             dist = np.linalg.norm(xyz[:, :2] - data.site_xpos[w.camera_site_id][:2], axis=1)
             for b, dd in zip(boxes, dist, strict=True):
@@ -180,13 +176,11 @@ class PlotRecorder:
         return _save(fig, out_path)
 
     @staticmethod
-    def _draw_debug(ax, dbg: dict, scale: float) -> str:
-        boxes = np.asarray(dbg.get("boxes_px", np.zeros((0, 4))), dtype=float).reshape(-1, 4)
-        scores = np.asarray(dbg.get("scores", np.full(len(boxes), np.nan)), dtype=float)
-        acc = np.asarray(dbg.get("accepted", np.zeros(len(boxes), bool)), bool)
-        for b, s, a in zip(boxes * scale, scores, acc, strict=False):
+    def _draw_candidates(ax, cands: _Candidates, scale: float) -> str:
+        for b, s, a in zip(cands.boxes_px * scale, cands.scores, cands.accepted, strict=False):
             _box(ax, b, "lime" if a else "red", f"{s:.2f}")
-        return f"{len(boxes)} LiDAR candidates, {int(acc.sum())} classified as cones (score)"
+        n, n_acc = len(cands.boxes_px), int(cands.accepted.sum())
+        return f"{n} LiDAR candidates, {n_acc} classified as cones (score)"
 
     # -- timeline.png ------------------------------------------------------------
     def timeline_png(self, loop, out_path: Path | str) -> Path:
@@ -195,7 +189,7 @@ class PlotRecorder:
         t = np.asarray(log["t_s"])
         true = np.asarray(log["true_pose"]).reshape(-1, 3)
         est = np.asarray(log["est_pose"]).reshape(-1, 3)
-        path = loop.path.xy_map_m
+        path = loop.autonomy.path.xy_map_m
         fig, axes = plt.subplots(4, 1, figsize=(10, 8), dpi=100, sharex=True)
         a = axes[0]
         a.plot(t, log["speed_mps"], label="speed (true)")
@@ -230,13 +224,6 @@ class PlotRecorder:
         return _save(fig, out_path)
 
 
-def _cone_radius(model: mujoco.MjModel, b: int) -> float:
-    g = np.flatnonzero(model.geom_bodyid == b)
-    return float(
-        (np.abs(model.geom_pos[g, :2]).max(axis=1) + model.geom_aabb[g, 3:5].max(axis=1)).max()
-    )
-
-
 def _box(ax, b, colour: str, label: str) -> None:
     u0, v0, u1, v1 = b
     ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, ec=colour, lw=1.5))
@@ -259,4 +246,4 @@ def _save(fig, out_path: Path | str) -> Path:
     return out
 
 
-__all__ = ["PlotRecorder", "cone_boxes_px", "intrinsics", "project"]
+__all__ = ["PlotRecorder", "cone_boxes_px", "cone_heights_m"]

@@ -101,6 +101,27 @@ def _local_pose(m: mujoco.MjModel, pos: np.ndarray, quat: np.ndarray) -> np.ndar
 _MJ_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
 
+def camera_pose(data: mujoco.MjData, cam_id: int) -> np.ndarray:
+    """4x4 ``T_world_from_optical`` of MuJoCo camera ``cam_id`` (from the last kinematics;
+    optical: x right, y down, z forward)."""
+    T = np.eye(4)
+    T[:3, :3] = data.cam_xmat[cam_id].reshape(3, 3) @ _MJ_FROM_OPTICAL
+    T[:3, 3] = data.cam_xpos[cam_id]
+    return T
+
+
+def project_points(
+    K: np.ndarray, T_world_from_cam: np.ndarray, xyz_world_m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (N, 2) and optical depth (N,, m) of world points (N, 3) seen by a
+    pinhole camera ``K`` at ``T_world_from_cam``; check the depth before using a pixel."""
+    T = np.linalg.inv(T_world_from_cam)
+    p = np.asarray(xyz_world_m, dtype=np.float64).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
+    z = p[:, 2]
+    uv = (p @ K.T)[:, :2] / np.where(np.abs(z) > 1e-9, z, 1e-9)[:, None]
+    return uv, z
+
+
 class Camera:
     """The front camera. Implements :class:`conesim.msgs.ImageSource`.
 
@@ -322,19 +343,11 @@ class Camera:
     # -- ground truth -------------------------------------------------------------------
     def T_world_from_cam(self) -> np.ndarray:
         """4x4 pose of the optical frame in the world (from the last kinematics)."""
-        d = self._world.data
-        T = np.eye(4)
-        T[:3, :3] = d.cam_xmat[self._cam_id].reshape(3, 3) @ _MJ_FROM_OPTICAL
-        T[:3, 3] = d.cam_xpos[self._cam_id]
-        return T
+        return camera_pose(self._world.data, self._cam_id)
 
     def project_world(self, xyz_world_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (N, 2) and depth (N,) of world points."""
-        T = np.linalg.inv(self.T_world_from_cam())
-        p = np.asarray(xyz_world_m, dtype=np.float64).reshape(-1, 3) @ T[:3, :3].T + T[:3, 3]
-        z = p[:, 2]
-        uv = (p @ self.K.T)[:, :2] / np.where(np.abs(z) > 1e-9, z, 1e-9)[:, None]
-        return uv, z
+        return project_points(self.K, self.T_world_from_cam(), xyz_world_m)
 
     def cone_boxes(self) -> ConeBoxes:
         """Projected boxes of the cones visible now (in front, in the image, and not

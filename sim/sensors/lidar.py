@@ -43,6 +43,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from conesim.msgs import PointCloud
+from sim.sensors.delay import period_ticks
 from sim.world import WORLD_GEOMGROUP, World
 
 #: elevation of laser id 0..15 (degrees), in firing order
@@ -170,13 +171,7 @@ class Vlp16:
         self._world = world
         self._rng = rng
         m = world.model
-        dt = float(m.opt.timestep)
-        ticks = 1.0 / (config.rate_hz * dt)
-        self.ticks_per_scan = round(ticks)
-        if abs(ticks - self.ticks_per_scan) > 1e-6:
-            raise ValueError(
-                f"lidar: rate {config.rate_hz} Hz is not a whole number of physics steps of {dt} s"
-            )
+        self.ticks_per_scan = period_ticks(config.rate_hz, float(m.opt.timestep), "lidar")
         self._dirs_lidar, self.azimuth_rad = ray_directions(config.rate_hz)
         self.n_rays = len(self._dirs_lidar)
         n_az = len(self.azimuth_rad)
