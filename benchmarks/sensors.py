@@ -1,4 +1,4 @@
-"""Sensor speed on ``busy_street`` (issue 3): VLP-16 scans and camera frames.
+"""Sensor speed on ``busy_street``: VLP-16 scans and camera frames.
 
 Run: ``MUJOCO_GL=egl python benchmarks/sensors.py`` (single process; the LiDAR is
 single-threaded). Prints a table. Ratios are measured side by side in the same run:

@@ -1,4 +1,4 @@
-"""The thesis' LiDAR sparseness analysis, reproduced by ray casting (issue 3).
+"""The thesis' LiDAR sparseness analysis, reproduced by ray casting.
 
 Points on one 0.5 m thesis cone versus its horizontal distance from the roof-mounted
 VLP-16 (1.40 m above the ground), counted with the real ray caster (no noise, no

@@ -268,9 +268,13 @@ class World:
         )
         return float(vel[3])
 
-    def cone_positions_xyz(self) -> np.ndarray:
-        """(N, 3) true cone base-centre positions in ``map``."""
+    def cone_positions_xyz_m(self) -> np.ndarray:
+        """(N, 3) true cone base-centre positions in ``map`` (m)."""
         return self.data.xpos[self.cone_body_ids].copy()
+
+    # TODO(after the loop/referee merge): remove; loop.py and tests/test_closed_loop.py
+    # still call the old name.
+    cone_positions_xyz = cone_positions_xyz_m
 
     def cone_tilt_rad(self) -> np.ndarray:
         """(N,) angle between each cone's axis and the vertical."""

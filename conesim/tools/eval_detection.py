@@ -64,7 +64,7 @@ class DetectionRecorder:
         cand_cone = np.array([label_candidate(labels.cone_index[m]) for m in dbg.members], int)
         acc_cone = cand_cone[dbg.accepted] if len(cand_cone) else cand_cone
         pose = Pose2D(*loop.log["true_pose"][-1])
-        cones_base = pose.transform_to_base(loop.world.cone_positions_xyz()[:, :2])
+        cones_base = pose.transform_to_base(loop.world.cone_positions_xyz_m()[:, :2])
         lidar_x_m = float(loop.lidar.T_base_from_lidar[0, 3]) if loop.lidar else 0.0
         for i in self.visible.visible_cones():
             r = float(np.hypot(cones_base[i, 0] - lidar_x_m, cones_base[i, 1]))

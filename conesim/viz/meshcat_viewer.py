@@ -216,7 +216,7 @@ class _Scene:
             self.vis["ghost"].set_object(_mesh_obj(ghost, color=0x3399FF, opacity=GHOST_OPACITY))
 
     def _ground(self, loop) -> None:
-        xy = np.vstack([loop.world.cone_positions_xyz()[:, :2], [[0.0, 0.0]]])
+        xy = np.vstack([loop.world.cone_positions_xyz_m()[:, :2], [[0.0, 0.0]]])
         self._frame_camera(xy)
         for p in loop.world.props:
             xy = np.vstack([xy, [[p.x_m, p.y_m]]])

@@ -51,7 +51,6 @@ LASER_ELEVATION_DEG = np.array(
     [-15, 1, -13, 3, -11, 5, -9, 7, -7, 9, -5, 11, -3, 13, -1, 15], dtype=np.float64
 )
 N_LASERS = 16
-FIRING_CYCLE_S = 55.296e-6
 LASER_SPACING_S = 2.304e-6
 AZIMUTHS_PER_S = 18000  # nominal: 360 deg / 0.2 deg * 10 Hz
 REAL_POINTS_PER_S = 289_000  # VLP-16 data sheet, single return (~300,000 pts/s nominal)
@@ -188,7 +187,6 @@ class Vlp16:
         self._slice = 0
         self._scan_start_s = float(world.data.time)
         self._mat = np.zeros(9)
-        self._quat = np.zeros(4)
         chassis = world.chassis_body_id
         if m.body_jntnum[chassis] < 1:
             raise ValueError("lidar: the chassis has no free joint")
