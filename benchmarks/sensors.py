@@ -1,4 +1,4 @@
-"""Sensor speed on ``busy_street`` (issue 3): VLP-16 scans and camera frames.
+"""Sensor speed on ``busy_street``: VLP-16 scans and camera frames.
 
 Run: ``MUJOCO_GL=egl python benchmarks/sensors.py`` (single process; the LiDAR is
 single-threaded). Prints a table. Ratios are measured side by side in the same run:
@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from conesim.loop import component_rng  # noqa: E402
+from conesim.rng import component_rng  # noqa: E402
 from conesim.scenario import build_layout, load_scenario  # noqa: E402
 from sim.sensors.camera import Camera, CameraConfig  # noqa: E402
 from sim.sensors.lidar import REAL_POINTS_PER_S, LidarConfig, Vlp16  # noqa: E402

@@ -360,7 +360,7 @@ class RunResult:
             speed_mps=np.array(loop.log["speed_mps"]),
             steer_rad=np.array(loop.log["steer_rad"]),
             true_cones_xy_m=ref.initial_cones_xyz_m[:, :2],
-            final_cones_xy_m=w.cone_positions_xyz()[:, :2],
+            final_cones_xy_m=w.cone_positions_xyz_m()[:, :2],
             hit=ref.hit.copy(),
             map_cones_xy_m=a.cone_map.cones_xy_map_m,
             path_xy_m=a.path.xy_map_m.copy(),

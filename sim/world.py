@@ -134,6 +134,13 @@ def read_vehicle_params(model: mujoco.MjModel) -> VehicleParams:
     )
 
 
+def sun_direction(lighting: LightingConfig) -> np.ndarray:
+    """(3,) unit vector in ``map`` along which the sun's light travels: the sun shines
+    *from* (azimuth, elevation), so the direction points the other way."""
+    az, el = math.radians(lighting.sun_azimuth_deg), math.radians(lighting.sun_elevation_deg)
+    return -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
+
 def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
     spec.add_texture(
         name="sky",
@@ -166,15 +173,12 @@ def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
         group=0,
     )
     ground.userdata = [GROUND_REFLECTIVITY]
-    az, el = math.radians(lighting.sun_azimuth_deg), math.radians(lighting.sun_elevation_deg)
-    # The sun shines *from* (azimuth, elevation): its direction points the other way.
-    direction = -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
     i = lighting.sun_intensity
     spec.worldbody.add_light(
         name="sun",
         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
         pos=[0.0, 0.0, 50.0],
-        dir=direction,
+        dir=sun_direction(lighting),
         diffuse=[i, i, i],
         specular=[0.1, 0.1, 0.1],
         castshadow=lighting.shadows,
@@ -264,9 +268,13 @@ class World:
         )
         return float(vel[3])
 
-    def cone_positions_xyz(self) -> np.ndarray:
-        """(N, 3) true cone base-centre positions in ``map``."""
+    def cone_positions_xyz_m(self) -> np.ndarray:
+        """(N, 3) true cone base-centre positions in ``map`` (m)."""
         return self.data.xpos[self.cone_body_ids].copy()
+
+    # TODO(after the loop/referee merge): remove; loop.py and tests/test_closed_loop.py
+    # still call the old name.
+    cone_positions_xyz = cone_positions_xyz_m
 
     def cone_tilt_rad(self) -> np.ndarray:
         """(N,) angle between each cone's axis and the vertical."""

@@ -43,6 +43,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from conesim.msgs import PointCloud
+from sim.sensors.delay import period_ticks
 from sim.world import WORLD_GEOMGROUP, World
 
 #: elevation of laser id 0..15 (degrees), in firing order
@@ -50,7 +51,6 @@ LASER_ELEVATION_DEG = np.array(
     [-15, 1, -13, 3, -11, 5, -9, 7, -7, 9, -5, 11, -3, 13, -1, 15], dtype=np.float64
 )
 N_LASERS = 16
-FIRING_CYCLE_S = 55.296e-6
 LASER_SPACING_S = 2.304e-6
 AZIMUTHS_PER_S = 18000  # nominal: 360 deg / 0.2 deg * 10 Hz
 REAL_POINTS_PER_S = 289_000  # VLP-16 data sheet, single return (~300,000 pts/s nominal)
@@ -170,13 +170,7 @@ class Vlp16:
         self._world = world
         self._rng = rng
         m = world.model
-        dt = float(m.opt.timestep)
-        ticks = 1.0 / (config.rate_hz * dt)
-        self.ticks_per_scan = round(ticks)
-        if abs(ticks - self.ticks_per_scan) > 1e-6:
-            raise ValueError(
-                f"lidar: rate {config.rate_hz} Hz is not a whole number of physics steps of {dt} s"
-            )
+        self.ticks_per_scan = period_ticks(config.rate_hz, float(m.opt.timestep), "lidar")
         self._dirs_lidar, self.azimuth_rad = ray_directions(config.rate_hz)
         self.n_rays = len(self._dirs_lidar)
         n_az = len(self.azimuth_rad)
@@ -193,7 +187,6 @@ class Vlp16:
         self._slice = 0
         self._scan_start_s = float(world.data.time)
         self._mat = np.zeros(9)
-        self._quat = np.zeros(4)
         chassis = world.chassis_body_id
         if m.body_jntnum[chassis] < 1:
             raise ValueError("lidar: the chassis has no free joint")

@@ -1,77 +1,22 @@
-"""``conesim``: the command line.
-
-Exit codes: 0 success, 1 a failed check (e.g. an unsuccessful run with ``--check``, a
-regression), 2 bad input (a malformed scenario, a missing file).
-"""
+"""``conesim run`` and ``conesim validate``; :class:`SensorRecorder` (``--record-sensors``)."""
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-
-class UserError(Exception):
-    """A user's mistake: printed as one line, exit code 2."""
-
-
-def _setup_gl() -> None:
-    # Headless by default: EGL (Mesa on a CPU, the GPU elsewhere) where no display exists.
-    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "egl"
-
-
-def _json_default(o: Any) -> Any:
-    import numpy as np
-
-    if isinstance(o, np.integer | np.floating | np.bool_):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)
-
-
-def write_json(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(obj, indent=2, default=_json_default) + "\n", encoding="utf-8")
-
-
-def _load(name: str, args: argparse.Namespace | None = None):
-    """Loads a scenario; ``--perception`` / ``--estimation`` in ``args`` override it."""
-    from conesim.scenario import ScenarioError, load_scenario, with_overrides
-
-    try:
-        scenario, path = load_scenario(name)
-        if args is not None:
-            scenario = with_overrides(scenario, path, **_overrides(args))
-    except ScenarioError as e:
-        raise UserError(str(e)) from None
-    return scenario, path
-
-
-def _overrides(args: argparse.Namespace) -> dict[str, str]:
-    keys = ("perception", "estimation")
-    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
-
-
-def _add_override_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--perception",
-        choices=("full", "ground_truth"),
-        default=None,
-        help="override the scenario's perception (full: LiDAR + camera + CNN)",
-    )
-    p.add_argument(
-        "--estimation",
-        choices=("ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam"),
-        default=None,
-        help="override the scenario's pose estimation source",
-    )
+from conesim.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_OK,
+    UserError,
+    add_override_args,
+    fmt,
+    load,
+)
+from conesim.jsonio import write_json
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -81,7 +26,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     bad = 0
     for f in args.files:
         try:
-            scenario, path = _load(f)
+            scenario, path = load(f)
         except UserError as e:
             console.print(f"[red]invalid[/red] {e}", highlight=False)
             bad += 1
@@ -108,26 +53,22 @@ def _summary_table(m: dict[str, Any]):
         ),
         (
             "map error median / max (m)",
-            f"{_fmt(m['map_error_median_m'], 3)} / {_fmt(m['map_error_max_m'], 3)}",
+            f"{fmt(m['map_error_median_m'], 3)} / {fmt(m['map_error_max_m'], 3)}",
         ),
-        ("min clearance (m)", _fmt(m["min_clearance_m"])),
+        ("min clearance (m)", fmt(m["min_clearance_m"])),
         (
             "lateral error mean / max (m)",
-            f"{_fmt(m['lateral_error_mean_m'])} / {_fmt(m['lateral_error_max_m'])}",
+            f"{fmt(m['lateral_error_mean_m'])} / {fmt(m['lateral_error_max_m'])}",
         ),
-        ("distance (m)", _fmt(m["distance_m"], 1)),
-        ("sim time (s)", _fmt(m["sim_time_s"], 1)),
-        ("real-time factor", _fmt(m["real_time_factor"], 1)),
+        ("distance (m)", fmt(m["distance_m"], 1)),
+        ("sim time (s)", fmt(m["sim_time_s"], 1)),
+        ("real-time factor", fmt(m["real_time_factor"], 1)),
     ]
     for k, v in m["timing_ms"].items():
-        rows.append((f"  {k} (ms/call)", _fmt(v, 3)))
+        rows.append((f"  {k} (ms/call)", fmt(v, 3)))
     for k, v in rows:
         t.add_row(k, v)
     return t
-
-
-def _fmt(v: float | None, nd: int = 2) -> str:
-    return "-" if v is None else f"{v:.{nd}f}"
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -137,7 +78,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from conesim.loop import ClosedLoop
     from conesim.viz.map_plot import plot_map
 
-    scenario, path = _load(args.scenario, args)
+    scenario, path = load(args.scenario, args)
     if args.duration is not None and args.duration <= 0:
         raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
     console = Console(stderr=True)
@@ -175,7 +116,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _viz_observers(args: argparse.Namespace, console) -> dict[str, Any]:
-    """The loop observers for the plots, ``--viewer`` and ``--record`` (issue 7)."""
+    """The loop observers for the plots, ``--viewer`` and ``--record``."""
     from conesim.viz.plots import PlotRecorder
 
     if args.record_every < 1:
@@ -273,13 +214,8 @@ class SensorRecorder:
         write_json(Path(f"{stem}_frame.json"), meta)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="conesim",
-        description="Closed-loop LiDAR + camera cone-slalom testbed on MuJoCo.",
-    )
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
+def add_run_verbs(sub: Any) -> None:
+    """Adds ``run`` and ``validate``."""
     r = sub.add_parser(
         "run",
         help="run a scenario headless and write results.json + map.png",
@@ -288,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("scenario", metavar="SCENARIO")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    _add_override_args(r)
+    add_override_args(r)
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
     r.add_argument("--duration", type=float, default=None, help="override duration_s")
     r.add_argument("--check", action="store_true", help="exit 1 if the run is not a success")
@@ -336,121 +272,3 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("files", nargs="+", metavar="FILE")
     v.set_defaults(func=cmd_validate)
-    _add_sweep_parser(sub)
-    from conesim.perception_cli import add_perception_verbs
-
-    add_perception_verbs(sub)  # dataset, train, eval-classifiers, eval-detection (issue 4)
-    return p
-
-
-def _add_sweep_parser(sub) -> None:
-    s = sub.add_parser(
-        "sweep",
-        help="run a scenario over N seeds in parallel; success rate with a 95%% interval",
-        description="Run SCENARIO for seeds START..START+N-1 (a local process pool, or Ray "
-        "with --backend ray), print the success rate with its Wilson 95%% interval, cones "
-        "hit per run and the clearance distribution, and write DIR/sweep.json and "
-        "DIR/sweep.csv. Per-seed results do not depend on --workers or --backend. Ray is "
-        "only started with --backend ray; a local Ray instance listens on all interfaces.",
-    )
-    s.add_argument("scenario", metavar="SCENARIO")
-    s.add_argument("--seeds", type=int, default=30, help="number of seeds (default 30)")
-    _add_override_args(s)
-    s.add_argument("--seed-start", type=int, default=0, help="first seed (default 0)")
-    s.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
-    s.add_argument("--backend", default="local", help="local (default) or ray")
-    s.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
-    s.add_argument("--duration", type=float, default=None, help="override duration_s")
-    s.add_argument(
-        "--min-success-rate", type=float, default=None, help="exit 1 if the rate is below"
-    )
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
-    s.set_defaults(func=cmd_sweep)
-
-
-def _check_sweep_args(args: argparse.Namespace) -> None:
-    from conesim.sweep import ray_available
-
-    if args.seeds < 1:
-        raise UserError(f"--seeds: must be >= 1 (got {args.seeds})")
-    if args.seed_start < 0:
-        raise UserError(f"--seed-start: must be >= 0 (got {args.seed_start})")
-    if args.workers < 1:
-        raise UserError(f"--workers: must be >= 1 (got {args.workers})")
-    if args.backend not in ("local", "ray"):
-        raise UserError(f"--backend: must be one of local, ray (got {args.backend!r})")
-    if args.backend == "ray" and not ray_available():
-        raise UserError('--backend ray: ray is not installed (pip install -e ".[ray]")')
-    if args.duration is not None and args.duration <= 0:
-        raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
-
-
-def cmd_sweep(args: argparse.Namespace) -> int:
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-    from rich.table import Table
-
-    from conesim.sweep import sweep, write_outputs
-
-    _check_sweep_args(args)
-    scenario, path = _load(args.scenario, args)
-    seeds = list(range(args.seed_start, args.seed_start + args.seeds))
-    with Progress(
-        f"[bold]{scenario.name}[/bold] sweep",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=Console(stderr=True),
-        transient=True,
-        disable=args.quiet,
-    ) as bar:
-        task = bar.add_task("sweep", total=len(seeds))
-        result = sweep(
-            path,
-            seeds,
-            args.workers,
-            args.backend,
-            args.duration,
-            lambda: bar.advance(task),
-            overrides=_overrides(args),
-        )
-    meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
-    meta["overrides"] = _overrides(args)
-    meta["backend"] = args.backend
-    js, cs = write_outputs(result, Path(args.out), meta)
-    s = result.summary
-    lo, hi = s["success_rate_ci95"]
-    t = Table(title=f"{scenario.name} - {s['runs']} seeds")
-    t.add_column("metric")
-    t.add_column("value", justify="right")
-    t.add_row("success", f"{s['successes']} / {s['runs']} = {100 * s['success_rate']:.0f} %")
-    t.add_row("95 % interval (Wilson)", f"{100 * lo:.0f} - {100 * hi:.0f} %")
-    t.add_row("cones hit per run (mean)", f"{s['cones_hit_per_run_mean']:.2f}")
-    hist = s["cones_hit_per_run_hist"]
-    t.add_row("runs by cones hit", ", ".join(f"{k}: {v}" for k, v in hist.items()))
-    for name in ("min_clearance_m", "final_position_error_m"):
-        q = s[name]
-        qs = " / ".join(_fmt(q[k]) for k in ("p5", "p50", "p95"))
-        t.add_row(f"{name} p5 / p50 / p95", qs)
-    Console().print(t)
-    Console().print(f"wrote {js} and {cs}", highlight=False)
-    low = args.min_success_rate is not None and s["success_rate"] < args.min_success_rate
-    return EXIT_FAILED if low else EXIT_OK
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``conesim`` console script."""
-    _setup_gl()
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except UserError as e:
-        print(f"conesim: error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
