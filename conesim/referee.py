@@ -56,7 +56,7 @@ class Referee:
     def __init__(self, world: World) -> None:
         self.world = world
         m = world.model
-        self.initial_cones_xyz_m = world.cone_positions_xyz()
+        self.initial_cones_xyz_m = world.cone_positions_xyz_m()
         n = len(self.initial_cones_xyz_m)
         self.max_tilt_rad = np.zeros(n)
         self.touched = np.zeros(n, dtype=bool)
@@ -86,7 +86,7 @@ class Referee:
         added = cone_map.last_added_from
         xy_base = np.array([detections[k].xy_base_m[:2] for k in added]).reshape(-1, 2)
         xy = self.world.vehicle_pose().transform_to_map(xy_base)
-        truth = self.world.cone_positions_xyz()[:, :2]
+        truth = self.world.cone_positions_xyz_m()[:, :2]
         self.map_truth_index.extend(
             int(i) for i in metrics.truth_index_of(xy, truth, MAP_LABEL_RADIUS_M)
         )

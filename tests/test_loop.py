@@ -102,5 +102,5 @@ def test_driving_into_a_cone_is_a_hit(tmp_path: Path) -> None:
     assert m["cones_hit"] == 1 and not m["success"], m
     assert m["min_clearance_m"] < 0.0
     # the cone was knocked: it moved well over the 5 cm threshold
-    moved = loop.world.cone_positions_xyz()[0, :2] - loop.referee.initial_cones_xyz_m[0, :2]
+    moved = loop.world.cone_positions_xyz_m()[0, :2] - loop.referee.initial_cones_xyz_m[0, :2]
     assert np.hypot(*moved) > 0.5

@@ -48,7 +48,7 @@ def test_scenario_compiles_and_steps_one_second_without_warnings(path: Path) -> 
     # 1 s at 500 Hz is 500 physics ticks.
     assert loop.tick == 500
     assert loop.world.model.opt.timestep <= 0.002
-    assert len(loop.initial_cones_xyz) == len(loop.world.cones) > 0
+    assert len(loop.referee.initial_cones_xyz_m) == len(loop.world.cones) > 0
 
 
 def test_busy_street_has_props() -> None:

@@ -1,6 +1,6 @@
 """``conesim eval-detection``: detection quality of the full perception stack, from the truth.
 
-Runs scenarios closed loop with ``perception = "full"`` and, for every processed scan,
+Runs scenarios closed loop with ``[perception] source = "full"`` and, for every processed scan,
 compares what the stack produced with the truth:
 
 - *candidate recall* and *detection recall* by range bin (0-10, 10-20, 20-30, 30-38 m,
@@ -28,7 +28,7 @@ import numpy as np
 
 from conesim.loop import ClosedLoop
 from conesim.msgs import Pose2D
-from conesim.scenario import load_scenario
+from conesim.scenario import load_scenario, with_overrides
 from conesim.tools.dataset import label_candidate
 from sim.sensors.ground_truth import GroundTruthDetector, GroundTruthDetectorConfig
 
@@ -88,7 +88,7 @@ def _pct(x: list[float] | np.ndarray, q: float) -> float | None:
 def run_one(scenario_name: str, seed: int, duration_s: float | None = None) -> dict[str, Any]:
     """One closed-loop run with full perception and its detection report."""
     scenario, path = load_scenario(scenario_name)
-    scenario = scenario.model_copy(update={"perception": "full"})
+    scenario = with_overrides(scenario, path, perception="full")
     loop = ClosedLoop(scenario, path, seed=seed)
     rec = DetectionRecorder(loop)
     loop.observers.append(rec)

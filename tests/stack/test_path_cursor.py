@@ -21,10 +21,10 @@ def test_project_gives_segment_arc_length_and_side() -> None:
     assert cur.project(np.array([4.0, 1.0]), 0, 2) == (0, 4.0, 1.0)
     # (11, 6): foot (10, 6) on segment 1, s = 10 + 6 = 16, right of the path going +y (-).
     assert cur.project(np.array([11.0, 6.0]), 0, 2) == (1, 16.0, -1.0)
-    # A window of segment 1 only: (4, 1) projects to the corner (10, 0), s = 10, at
-    # distance hypot(6, 1); cross((0, 10), (-6, 1)) = 0 * 1 - 10 * (-6) = 60 > 0: left.
-    j, s, off = cur.project(np.array([4.0, 1.0]), 1, 2)
-    assert (j, s) == (1, 10.0) and off == pytest.approx(math.hypot(6.0, 1.0))
+    # A window of segment 1 only: (4, 1) - (10, 0) = (-6, 1) along (0, 10) gives
+    # t = 10 / 100 = 0.1, foot (10, 1), s = 10 + 1 = 11; offset (-6, 0), 6 m, and
+    # cross((0, 10), (-6, 0)) = 0 * 0 - 10 * (-6) = 60 > 0: left of the path (+).
+    assert cur.project(np.array([4.0, 1.0]), 1, 2) == (1, 11.0, 6.0)
 
 
 def test_cross_track_and_heading_error_as_the_controller_reads_them() -> None:

@@ -9,6 +9,7 @@ import pytest
 
 from conesim.msgs import VehicleCommand, WheelOdometry
 from conesim.stack.estimation.bicycle import BicycleConfig, BicycleEstimator, bicycle_step
+from conesim.stack.vehicle_model import VehicleModel
 from sim.sensors.encoders import EncoderConfig, WheelEncoders
 from sim.vehicle import Actuation
 from sim.world import build_world
@@ -20,7 +21,7 @@ def test_bicycle_drives_a_circle_of_radius_l_over_tan_delta() -> None:
     # delta = 0.2 rad: R = L / tan(0.2) = 2.10 / 0.202710 = 10.35963 m, centre (0, R).
     radius = L_M / math.tan(0.2)
     assert radius == pytest.approx(10.35963, abs=1e-5)
-    est = BicycleEstimator(BicycleConfig(wheelbase_m=L_M))
+    est = BicycleEstimator(BicycleConfig(), VehicleModel(wheelbase_m=L_M))
     # One lap = 2 pi R = 65.0914 m; at 2 m/s and 50 Hz (0.04 m per message) 1627.3 messages.
     dt, v = 0.02, 2.0
     n = int(2 * math.pi * radius / (v * dt))
