@@ -227,7 +227,7 @@ def _format_error(path: Path, err: ValidationError) -> str:
     # Discriminated unions put the tag in the location ("course.slalom.count"): drop it.
     for tag in ("slalom", "cones", "track"):
         key = key.replace(f"course.{tag}", "course")
-    msg = first["msg"]
+    msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "extra_forbidden":
         msg = "unknown key"
     got = first.get("input")

@@ -36,24 +36,29 @@ def load(name: str, args: argparse.Namespace | None = None) -> tuple[Any, Any]:
 
 
 def overrides(args: argparse.Namespace) -> dict[str, str]:
-    """The top-level scenario keys the command line replaces."""
+    """The scenario keys the command line replaces: ``perception`` sets
+    ``[perception] source``, ``estimation`` sets ``[estimation] source``."""
     keys = ("perception", "estimation")
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 
 def add_override_args(p: argparse.ArgumentParser) -> None:
     """Adds ``--perception`` and ``--estimation``."""
+    from conesim.stack.registry import names
+
     p.add_argument(
         "--perception",
         choices=("full", "ground_truth"),
         default=None,
-        help="override the scenario's perception (full: LiDAR + camera + CNN)",
+        help="set [perception] source (full: LiDAR + camera + CNN; ground_truth: a "
+        "perfect detector)",
     )
     p.add_argument(
         "--estimation",
-        choices=("ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam"),
+        metavar="NAME",
         default=None,
-        help="override the scenario's pose estimation source",
+        help=f"set [estimation] source: {', '.join(names('estimator'))}, or a class of "
+        "yours as package.module:Class",
     )
 
 

@@ -21,6 +21,7 @@ from conesim.jsonio import write_json
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from rich.console import Console
+    from rich.markup import escape
 
     console = Console(soft_wrap=True)
     bad = 0
@@ -28,7 +29,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         try:
             scenario, path = load(f)
         except UserError as e:
-            console.print(f"[red]invalid[/red] {e}", highlight=False)
+            console.print(f"[red]invalid[/red] {escape(str(e))}", highlight=False)
             bad += 1
             continue
         console.print(f"[green]ok[/green] {path} ({scenario.name})", highlight=False)

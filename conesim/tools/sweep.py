@@ -78,7 +78,8 @@ def run_one(
 ) -> dict[str, Any]:
     """Runs one seed; returns its per-run record (``RUN_FIELDS`` + ``clearance_m``).
 
-    ``overrides`` replaces top-level scenario keys (``perception``, ``estimation``)."""
+    ``overrides`` sets ``[perception] source`` and ``[estimation] source``
+    (:func:`conesim.scenario.with_overrides`)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from conesim.loop import ClosedLoop
     from conesim.scenario import load_scenario, with_overrides
