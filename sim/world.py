@@ -55,6 +55,7 @@ GROUND_REFLECTIVITY = 12.0  # asphalt, Velodyne calibrated reflectivity (diffuse
 #: geomgroup mask for the LiDAR: world geometry only (group 0)
 WORLD_GEOMGROUP = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
 
+
 class LightingConfig(BaseModel):
     """Sun and ambient light. Degrees here because people edit them in scenario files."""
 
@@ -67,12 +68,14 @@ class LightingConfig(BaseModel):
     shadows: bool = False
     shadow_size_px: int = Field(2048, ge=256, le=8192)
 
+
 class PhysicsConfig(BaseModel):
     """Physics step; 500 Hz or finer."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     timestep_s: float = Field(0.002, gt=0.0, le=0.002)
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -82,6 +85,7 @@ class Placement:
     x_m: float
     y_m: float
     yaw_rad: float = 0.0
+
 
 @dataclass(frozen=True)
 class VehicleParams:
@@ -99,12 +103,14 @@ class VehicleParams:
     max_decel_mps2: float
     mass_kg: float
 
+
 def _numeric(model: mujoco.MjModel, name: str) -> np.ndarray:
     nid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_NUMERIC, name)
     if nid < 0:
         raise KeyError(f"assets/erod/model.xml: missing <numeric name='{name}'>")
     adr, size = model.numeric_adr[nid], model.numeric_size[nid]
     return np.array(model.numeric_data[adr : adr + size])
+
 
 def read_vehicle_params(model: mujoco.MjModel) -> VehicleParams:
     """Reads :class:`VehicleParams` from a compiled model that contains the eRod."""
@@ -127,11 +133,13 @@ def read_vehicle_params(model: mujoco.MjModel) -> VehicleParams:
         mass_kg=one("mass_kg"),
     )
 
+
 def sun_direction(lighting: LightingConfig) -> np.ndarray:
     """(3,) unit vector in ``map`` along which the sun's light travels: the sun shines
     *from* (azimuth, elevation), so the direction points the other way."""
     az, el = math.radians(lighting.sun_azimuth_deg), math.radians(lighting.sun_elevation_deg)
     return -np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+
 
 def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
     spec.add_texture(
@@ -183,6 +191,7 @@ def _add_environment(spec: mujoco.MjSpec, lighting: LightingConfig) -> None:
     spec.visual.map.znear = 0.01
     spec.visual.map.zfar = 2000.0
     spec.stat.extent = 50.0
+
 
 @dataclass
 class World:
@@ -268,6 +277,7 @@ class World:
         zz = self.data.xmat[self.cone_body_ids][:, 8]
         return np.arccos(np.clip(zz, -1.0, 1.0))
 
+
 def cone_radius_m(world: World) -> np.ndarray:
     """(N,) each cone's base half-width, from its geoms' bounding boxes."""
     m = world.model
@@ -278,11 +288,13 @@ def cone_radius_m(world: World) -> np.ndarray:
         out[i] = max(half) if half else 0.0
     return out
 
+
 def _attach(parent: mujoco.MjSpec, path: Path, body: str, prefix: str, pl: Placement) -> None:
     child = mujoco.MjSpec.from_file(str(path))
     q = [math.cos(pl.yaw_rad / 2), 0.0, 0.0, math.sin(pl.yaw_rad / 2)]
     frame = parent.worldbody.add_frame(pos=[pl.x_m, pl.y_m, 0.0], quat=q)
     frame.attach_body(child.body(body), prefix, "")
+
 
 def build_spec(
     cones: Sequence[Placement],
@@ -318,9 +330,11 @@ def build_spec(
         _attach(spec, ASSET_DIR / "props" / f"{p.kind}.xml", "prop", f"prop{j}_", p)
     return spec
 
+
 def _subtree_bodies(model: mujoco.MjModel, root: int) -> np.ndarray:
     ids = [b for b in range(model.nbody) if _is_descendant(model, b, root)]
     return np.array(ids, dtype=np.int32)
+
 
 def _is_descendant(model: mujoco.MjModel, body: int, root: int) -> bool:
     while body > 0:
@@ -328,6 +342,7 @@ def _is_descendant(model: mujoco.MjModel, body: int, root: int) -> bool:
             return True
         body = int(model.body_parentid[body])
     return root == 0
+
 
 def build_world(
     cones: Sequence[Placement],
@@ -379,6 +394,7 @@ def build_world(
         base_site_id=model.site("base").id,
         render_source=functools.partial(_compile_render_model, *args),
     )
+
 
 def _compile_render_model(
     cones: list[Placement], props: list[Placement], lighting: LightingConfig, physics: PhysicsConfig
