@@ -227,8 +227,8 @@ def add_perception_verbs(sub: Any) -> None:
         "eval-detection",
         help="detection recall, false cones, position error; regression check",
         description="Run SCENARIO... closed loop with [perception] source = full over "
-        "--seeds seeds and report candidate / detection recall by range bin, map recall of passed cones, "
-        "false cones, position errors, first-detection range and time per stage. With "
+        "--seeds seeds and report candidate / detection recall by range bin, map recall "
+        "of passed cones, false cones, position errors, first-detection range and time per stage. With "
         "--baseline FILE exit 1 naming the bin on a regression.",
     )
     v.add_argument("scenarios", nargs="+", metavar="SCENARIO")
