@@ -228,8 +228,8 @@ def add_perception_verbs(sub: Any) -> None:
         help="detection recall, false cones, position error; regression check",
         description="Run SCENARIO... closed loop with [perception] source = full over "
         "--seeds seeds and report candidate / detection recall by range bin, map recall "
-        "of passed cones, false cones, position errors, first-detection range and time per stage. With "
-        "--baseline FILE exit 1 naming the bin on a regression.",
+        "of passed cones, false cones, position errors, first-detection range and time "
+        "per stage. With --baseline FILE exit 1 naming the bin on a regression.",
     )
     v.add_argument("scenarios", nargs="+", metavar="SCENARIO")
     v.add_argument("--seeds", type=int, default=1, help="seeds per scenario (default 1)")
