@@ -140,14 +140,7 @@ class Scenario(_Strict):
 
     def stack_config(self) -> StackConfig:
         """The stack's tables: what :class:`~conesim.stack.autonomy.Autonomy` is built with."""
-        return StackConfig(
-            perception=self.perception,
-            estimation=self.estimation,
-            mapping=self.mapping,
-            planner=self.planner,
-            controller=self.controller,
-            vehicle_model=self.vehicle_model,
-        )
+        return StackConfig(**{name: getattr(self, name) for name in StackConfig.model_fields})
 
 
 _WHEELBASE = "moved: write [vehicle_model] wheelbase_m"
