@@ -124,6 +124,8 @@ class ClosedLoop:
         if self._estimation_sensors_on_ticks:
             self.tick_hooks.extend(s.on_tick for s in self.estimation_sensors)
         self.referee = Referee(self.world)
+        #: what the referee saw in the last control period
+        self.news = PeriodNews()
         self.observers = list(observers)
         self.tick = 0
         self.sim_timing = Timing()
@@ -247,9 +249,6 @@ class ClosedLoop:
         for observe in self.observers:
             observe(self)
         return cmd
-
-    #: what the referee saw in the last control period
-    news: PeriodNews = PeriodNews()
 
     def _advance_physics(self) -> None:
         """Physics ticks until the next control period; ``tick_hooks`` run after each
