@@ -15,7 +15,6 @@ Angles are in degrees in the file (``yaw_deg``) and radians everywhere inside.
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ import numpy as np
 import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from conesim.course import TrackCourse, TrackError, check_track, track_cones
 from conesim.stack.config import ControllerConfig, EstimationConfig, PlannerConfig, StackConfig
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
@@ -89,20 +89,6 @@ class ListCourse(_Strict):
 
     type: Literal["cones"]
     cones: list[ConeEntry] = Field(min_length=1)
-
-
-class TrackCourse(_Strict):
-    """Cones from a Formula Student track CSV (tag,x,y,direction,x_variance,y_variance,
-    xy_covariance). ``tags`` selects which cones are placed, ``stride`` keeps every
-    n-th; a ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]``
-    is given."""
-
-    type: Literal["track"]
-    file: str
-    tags: list[Literal["blue", "yellow", "orange", "big_orange"]] = ["blue", "yellow"]
-    stride: int = Field(1, ge=1, le=10)
-    first: int = Field(0, ge=0)
-    limit: int = Field(0, ge=0, description="0 = all")
 
 
 Course = Annotated[SlalomCourse | ListCourse | TrackCourse, Field(discriminator="type")]
@@ -304,48 +290,11 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": path.stem})
     if isinstance(scenario.course, TrackCourse):
-        track = _track_path(path, scenario.course.file)
-        if not track.is_file():
-            raise ScenarioError(f"{path}: course.file: no such track file {track}")
         try:
-            read_track_csv(track)
-        except ValueError as e:
+            check_track(scenario.course, path)
+        except TrackError as e:
             raise ScenarioError(f"{path}: course.file: {e}") from None
     return scenario, path
-
-
-def _track_path(scenario_path: Path, file: str) -> Path:
-    p = Path(file)
-    return p if p.is_absolute() else (scenario_path.parent / p).resolve()
-
-
-@dataclass(frozen=True)
-class TrackRow:
-    tag: str
-    x_m: float
-    y_m: float
-    direction_rad: float
-
-
-TRACK_HEADER = ["tag", "x", "y", "direction", "x_variance", "y_variance", "xy_covariance"]
-
-
-def read_track_csv(path: Path) -> list[TrackRow]:
-    """Reads a Formula Student track CSV; raises ValueError with the line on a bad row."""
-    rows: list[TrackRow] = []
-    with path.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header is None or [h.strip() for h in header] != TRACK_HEADER:
-            raise ValueError(f"{path}: header must be {','.join(TRACK_HEADER)}")
-        for lineno, row in enumerate(reader, start=2):
-            if not row:
-                continue
-            try:
-                rows.append(TrackRow(row[0].strip(), float(row[1]), float(row[2]), float(row[3])))
-            except (IndexError, ValueError):
-                raise ValueError(f"{path}:{lineno}: bad row {row!r}") from None
-    return rows
 
 
 @dataclass(frozen=True)
@@ -386,18 +335,7 @@ def _course_cones(
         return cones, None
     if isinstance(course, ListCourse):
         return [(c.kind, c.x_m, c.y_m) for c in course.cones], None
-    rows = read_track_csv(_track_path(scenario_path, course.file))
-    kind_of = {
-        "blue": "fs_small_blue",
-        "yellow": "fs_small_yellow",
-        "orange": "fs_small_orange",
-        "big_orange": "fs_large_orange",
-    }
-    picked = [r for r in rows if r.tag in course.tags][course.first :: course.stride]
-    if course.limit:
-        picked = picked[: course.limit]
-    start = next(((r.x_m, r.y_m, r.direction_rad) for r in rows if r.tag == "car_start"), None)
-    return [(kind_of[r.tag], r.x_m, r.y_m) for r in picked], start
+    return track_cones(course, scenario_path)
 
 
 def build_layout(scenario: Scenario, scenario_path: Path, rng: np.random.Generator) -> Layout:
