@@ -11,11 +11,22 @@ file (and line); :mod:`conesim.scenario` prefixes the scenario file and key.
 from __future__ import annotations
 
 import csv
+import logging
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import Pose2D
+from conesim.stack.planning.line_order import walk_line
+
+log = logging.getLogger(__name__)
+
+#: cones of one tag closer than this (m) are one cone (real files have pairs 6 cm apart)
+COINCIDENT_M = 0.2
 
 TrackTag = Literal["blue", "yellow", "orange", "big_orange"]
 
@@ -36,9 +47,13 @@ class TrackError(ValueError):
 
 class TrackCourse(BaseModel):
     """Cones from a Formula Student track CSV (tag,x,y,direction,x_variance,y_variance,
-    xy_covariance). ``tags`` selects which cones are placed, ``stride`` keeps every
-    n-th; a ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]``
-    is given."""
+    xy_covariance). ``tags`` selects which lines are placed; each tag's cones are one
+    line, put in *driving order*: walked from the start pose along the line
+    (:func:`~conesim.stack.planning.line_order.walk_line`; the file's row order does not
+    matter, cones the walk does not reach are left out). ``first`` skips cones along
+    that order, ``stride`` keeps every n-th, ``limit`` keeps at most that many (0 =
+    all). A ``car_start`` row, if present, sets the start pose unless
+    ``[vehicle.start]`` is given."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -56,6 +71,8 @@ class TrackRow:
     x_m: float
     y_m: float
     direction_rad: float
+    #: the row's line number in the file (the header is line 1)
+    line: int = 0
 
 
 def track_path(scenario_path: Path, file: str) -> Path:
@@ -65,7 +82,12 @@ def track_path(scenario_path: Path, file: str) -> Path:
 
 
 def read_track_csv(path: Path) -> list[TrackRow]:
-    """Reads a Formula Student track CSV; raises ValueError with the line on a bad row."""
+    """Reads a Formula Student track CSV.
+
+    Raises:
+        TrackError: ``<file>:<line>: ...`` on a bad header, a short row, a field that is
+            not a number, or a number that is not finite (``nan``, ``inf``).
+    """
     rows: list[TrackRow] = []
     with path.open(newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
@@ -76,27 +98,169 @@ def read_track_csv(path: Path) -> list[TrackRow]:
             if not row:
                 continue
             try:
-                rows.append(TrackRow(row[0].strip(), float(row[1]), float(row[2]), float(row[3])))
+                x, y, direction = float(row[1]), float(row[2]), float(row[3])
             except (IndexError, ValueError):
                 raise TrackError(f"{path}:{lineno}: bad row {row!r}") from None
+            if not all(math.isfinite(v) for v in (x, y, direction)):
+                raise TrackError(f"{path}:{lineno}: not a finite number in row {row!r}")
+            rows.append(TrackRow(row[0].strip(), x, y, direction, lineno))
     return rows
 
 
-def check_track(course: TrackCourse, scenario_path: Path) -> None:
-    """Raises :class:`TrackError` unless the track file gives the course."""
+def merge_coincident(rows: list[TrackRow], path: Path) -> list[TrackRow]:
+    """``rows`` with every cone closer than :data:`COINCIDENT_M` to an earlier cone of the
+    same tag dropped (the earlier row is kept), with a warning naming the lines."""
+    kept: list[TrackRow] = []
+    for r in rows:
+        twin = next(
+            (
+                k
+                for k in kept
+                if k.tag == r.tag and math.hypot(k.x_m - r.x_m, k.y_m - r.y_m) < COINCIDENT_M
+            ),
+            None,
+        )
+        if twin is None:
+            kept.append(r)
+        else:
+            log.warning(
+                "%s: lines %d and %d: coincident %s cones (%.2f m apart) merged into line %d",
+                path,
+                twin.line,
+                r.line,
+                r.tag,
+                math.hypot(twin.x_m - r.x_m, twin.y_m - r.y_m),
+                twin.line,
+            )
+    return kept
+
+
+@dataclass(frozen=True)
+class TrackLayout:
+    """What a track course places: cones in driving order (course frame) and the start."""
+
+    cones: list[tuple[str, float, float]]
+    start: tuple[float, float, float] | None
+    #: lines of the file of each placed cone
+    lines: list[int]
+
+
+def layout_track(
+    course: TrackCourse,
+    scenario_path: Path,
+    start: tuple[float, float, float] | None = None,
+    *,
+    quiet: bool = False,
+) -> TrackLayout:
+    """The cones a track course places, in driving order, and the track's start pose.
+
+    Args:
+        course: the ``[course]`` table.
+        scenario_path: the scenario file (the track file is relative to it).
+        start: the start pose ``(x_m, y_m, yaw_rad)`` in the course frame when the
+            scenario gives ``[vehicle.start]``; ``None``: the file's ``car_start`` row
+            (or the origin).
+        quiet: no warnings (the loader warned once already).
+
+    Raises:
+        TrackError: one line: no such file, a bad row, a tag the file lacks, fewer than
+            2 cones of a tag, or no cone of a tag ahead of the start.
+    """
     track = track_path(scenario_path, course.file)
     if not track.is_file():
         raise TrackError(f"no such track file {track}")
-    read_track_csv(track)
+    rows = read_track_csv(track)
+    car = next(((r.x_m, r.y_m, r.direction_rad) for r in rows if r.tag == "car_start"), None)
+    walk_from = start if start is not None else (car or (0.0, 0.0, 0.0))
+    pose = Pose2D(*walk_from)
+    if quiet:
+        previous, log.disabled = log.disabled, True
+    try:
+        rows = merge_coincident([r for r in rows if r.tag in course.tags], track) + [
+            r for r in rows if r.tag not in course.tags
+        ]
+    finally:
+        if quiet:
+            log.disabled = previous
+    present = sorted({r.tag for r in rows if r.tag != "car_start"})
+    cones: list[tuple[str, float, float]] = []
+    lines: list[int] = []
+    for tag in course.tags:
+        line = [r for r in rows if r.tag == tag]
+        if not line:
+            raise TrackError(f"{track}: no {tag!r} cones (tags in the file: {', '.join(present)})")
+        if len(line) < 2:
+            raise TrackError(f"{track}: {len(line)} {tag!r} cone (a line needs at least 2)")
+        xy = np.array([[r.x_m, r.y_m] for r in line])
+        order = walk_line(pose, xy)
+        if len(order) == 0:
+            raise TrackError(f"{track}: no {tag!r} cone ahead of the start {walk_from}")
+        if len(order) < len(line) and not quiet:
+            left = sorted(r.line for i, r in enumerate(line) if i not in set(order.tolist()))
+            log.warning(
+                "%s: %d %s cones are not on the line walked from the start (lines %s): left out",
+                track,
+                len(left),
+                tag,
+                ", ".join(map(str, left)),
+            )
+        picked = [line[i] for i in order][course.first :: course.stride]
+        if course.limit:
+            picked = picked[: course.limit]
+        if len(picked) < 2:
+            raise TrackError(
+                f"{track}: first = {course.first}, stride = {course.stride} leave "
+                f"{len(picked)} of the {len(order)} {tag!r} cones on the line (at least 2)"
+            )
+        cones.extend((KIND_OF_TAG[r.tag], r.x_m, r.y_m) for r in picked)
+        lines.extend(r.line for r in picked)
+    return TrackLayout(cones=cones, start=car, lines=lines)
+
+
+def first_cone_reach_m(lateral_m: float, offset_m: float, max_curvature_1pm: float) -> float:
+    """How far ahead (m) a cone ``lateral_m`` to the side must be for a path from the
+    start to swing ``offset_m`` beside it on the easier side, curving at most
+    ``max_curvature_1pm`` (the thesis' start cosine: peak curvature ``2.1 Y / X^2``, ``Y``
+    the lateral move, so ``X = sqrt(2.1 Y / kappa)``)."""
+    move_m = max(offset_m - abs(lateral_m), 0.0)
+    return math.sqrt(2.1 * move_m / max_curvature_1pm)
+
+
+def check_track(
+    course: TrackCourse,
+    scenario_path: Path,
+    start: tuple[float, float, float] | None = None,
+    *,
+    offset_m: float = 2.0,
+    max_curvature_1pm: float = math.tan(0.5) / 2.1,
+) -> TrackLayout:
+    """The track layout, checked: raises :class:`TrackError` unless the file gives the
+    course and the first cone of each line is far enough ahead of the start to swing
+    ``offset_m`` beside it (:func:`first_cone_reach_m`). Warns (logger
+    ``conesim.course``) about merged and left-out cones."""
+    lay = layout_track(course, scenario_path, start)
+    sx, sy, syaw = start if start is not None else (lay.start or (0.0, 0.0, 0.0))
+    pose = Pose2D(sx, sy, syaw)
+    n_per_tag = len(lay.cones) // max(len(course.tags), 1)
+    heads = range(0, len(lay.cones), max(n_per_tag, 1)) if len(course.tags) == 1 else [0]
+    for i in heads:
+        _, x, y = lay.cones[i]
+        ahead_m, lateral_m = pose.transform_to_base(np.array([[x, y]]))[0].tolist()
+        need_m = first_cone_reach_m(lateral_m, offset_m, max_curvature_1pm)
+        if ahead_m < need_m:
+            raise TrackError(
+                f"{track_path(scenario_path, course.file)}:{lay.lines[i]}: the first cone is "
+                f"{ahead_m:.2f} m ahead of the start and {lateral_m:+.2f} m to the side; the "
+                f"planner needs {need_m:.2f} m to swing {offset_m:.1f} m beside it "
+                "(raise course.first or move the start)"
+            )
+    return lay
 
 
 def track_cones(
-    course: TrackCourse, scenario_path: Path
+    course: TrackCourse, scenario_path: Path, start: tuple[float, float, float] | None = None
 ) -> tuple[list[tuple[str, float, float]], tuple[float, float, float] | None]:
-    """The cones ``(kind, x_m, y_m)`` in the course frame and the ``car_start`` pose."""
-    rows = read_track_csv(track_path(scenario_path, course.file))
-    picked = [r for r in rows if r.tag in course.tags][course.first :: course.stride]
-    if course.limit:
-        picked = picked[: course.limit]
-    start = next(((r.x_m, r.y_m, r.direction_rad) for r in rows if r.tag == "car_start"), None)
-    return [(KIND_OF_TAG[r.tag], r.x_m, r.y_m) for r in picked], start
+    """The cones ``(kind, x_m, y_m)`` in driving order in the course frame and the
+    file's ``car_start`` pose (quiet: :func:`check_track` warned at load)."""
+    lay = layout_track(course, scenario_path, start, quiet=True)
+    return lay.cones, lay.start

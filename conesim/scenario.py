@@ -291,7 +291,7 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
         scenario = scenario.model_copy(update={"name": path.stem})
     if isinstance(scenario.course, TrackCourse):
         try:
-            check_track(scenario.course, path)
+            check_track(scenario.course, path, _given_start(scenario), **_swing(scenario))
         except TrackError as e:
             raise ScenarioError(f"{path}: course.file: {e}") from None
     return scenario, path
@@ -335,7 +335,26 @@ def _course_cones(
         return cones, None
     if isinstance(course, ListCourse):
         return [(c.kind, c.x_m, c.y_m) for c in course.cones], None
-    return track_cones(course, scenario_path)
+    return track_cones(course, scenario_path, _given_start(scenario))
+
+
+def _given_start(scenario: Scenario) -> tuple[float, float, float] | None:
+    """``[vehicle.start]`` in the course frame when the file gives it, else ``None``."""
+    if "start" not in scenario.vehicle.model_fields_set:
+        return None
+    st = scenario.vehicle.start
+    return (st.x_m, st.y_m, math.radians(st.yaw_deg))
+
+
+def _swing(scenario: Scenario) -> dict[str, float]:
+    """The planner's pass offset and the tightest curvature the car steers (for the
+    track loader's first-cone check)."""
+    p, c = scenario.planner, scenario.controller.pure_pursuit
+    offset_m = p.line_slalom.offset_m if p.type == "line_slalom" else p.cosine_slalom.offset_m
+    return {
+        "offset_m": offset_m,
+        "max_curvature_1pm": math.tan(c.max_steer_rad) / scenario.vehicle_model.wheelbase_m,
+    }
 
 
 def build_layout(scenario: Scenario, scenario_path: Path, rng: np.random.Generator) -> Layout:

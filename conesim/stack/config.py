@@ -21,6 +21,7 @@ from conesim.stack.estimation.gnss import GnssEstimatorConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
 from conesim.stack.perception.config import PerceptionConfig
 from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
+from conesim.stack.planning.line_slalom import LineSlalomConfig
 from conesim.stack.vehicle_model import VehicleModel
 
 
@@ -55,12 +56,14 @@ class EstimationConfig(_Strict):
 
 
 class PlannerConfig(_Strict):
-    """The ``[planner]`` table: ``type`` (``cosine_slalom`` or ``"package.module:Class"``),
-    the cosine slalom's settings in ``[planner.cosine_slalom]``, ``options`` for a
+    """The ``[planner]`` table: ``type`` (``cosine_slalom``, ``line_slalom`` -- the cosine
+    slalom along a curved line, for track courses -- or ``"package.module:Class"``), their
+    settings in ``[planner.cosine_slalom]`` / ``[planner.line_slalom]``, ``options`` for a
     user's class."""
 
     type: str = "cosine_slalom"
     cosine_slalom: CosineSlalomConfig = CosineSlalomConfig()
+    line_slalom: LineSlalomConfig = LineSlalomConfig()
     options: dict[str, Any] = {}
 
     @field_validator("type")

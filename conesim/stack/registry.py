@@ -78,6 +78,12 @@ def _cosine_slalom(c: StackConfig) -> Any:
     return CosineSlalomPlanner(c.planner.cosine_slalom)
 
 
+def _line_slalom(c: StackConfig) -> Any:
+    from conesim.stack.planning.line_slalom import LineSlalomPlanner
+
+    return LineSlalomPlanner(c.planner.line_slalom)
+
+
 def _pure_pursuit(c: StackConfig) -> Any:
     from conesim.stack.control.pure_pursuit import PurePursuitController
 
@@ -89,7 +95,7 @@ _REGISTRY: dict[str, dict[str, Factory]] = {
         n: _estimator(n) for n in ("ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam")
     },
     "classifier": {n: _classifier(n) for n in ("cnn", "colour", "triangle", "filtered_cnn")},
-    "planner": {"cosine_slalom": _cosine_slalom},
+    "planner": {"cosine_slalom": _cosine_slalom, "line_slalom": _line_slalom},
     "controller": {"pure_pursuit": _pure_pursuit},
 }
 

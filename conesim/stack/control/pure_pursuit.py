@@ -195,12 +195,34 @@ class PurePursuitController:
 
     def _set_path(self, path: Path2D, pose: Pose2D) -> None:
         xy = path.xy_map_m
+        s_old_m = self._s_m_old_car(pose)
         self._path = path
         self._s_m = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
         spacing_m = self._s_m[-1] / max(len(xy) - 1, 1)
         k = max(1, int(round(self.config.curvature_stencil_m / max(spacing_m, 1e-9))))
         self._curvature_1pm = path_curvature_1pm(xy, k)
-        self._index = _nearest_on_segments(xy, np.array([pose.x_m, pose.y_m]))[0]
+        car = np.array([pose.x_m, pose.y_m])
+        self._index = _nearest_on_segments(xy, car)[0]
+        if s_old_m is not None:
+            # A re-planned global path shares the old one's beginning: look for the car
+            # near its old arc length, so that on a closed course, where the path's end
+            # comes back past its start, the car does not jump back to the start.
+            lo = int(self._s_m.searchsorted(s_old_m - 2.0 * self.config.lookahead_max_m))
+            hi = min(
+                int(self._s_m.searchsorted(s_old_m + 2.0 * self.config.lookahead_max_m)) + 2,
+                len(xy),
+            )
+            lo = min(max(lo - 1, 0), len(xy) - 2)
+            if hi - lo >= 2:
+                j, _, dist_m = _nearest_on_segments(xy[lo:hi], car)
+                if dist_m < self.config.lookahead_max_m:
+                    self._index = lo + j
+
+    def _s_m_old_car(self, pose: Pose2D) -> float | None:
+        """The arc length (m) of the path index on the path being replaced, or None."""
+        if self._path is None or len(self._s_m) == 0:
+            return None
+        return float(self._s_m[min(self._index, len(self._s_m) - 1)])
 
     def _window_end(self) -> int:
         """One past the last path point of the search window ahead of the index."""

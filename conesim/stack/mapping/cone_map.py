@@ -8,6 +8,13 @@ detected position of a cone is kept and every later measurement of the same cone
 candidate within ``association_radius_m`` of a mapped cone) is dropped; no statistical
 position estimate is made.
 
+A cone that is hit and dragged moves away from its mapped position; with
+``follow_moved_cones`` a detection within ``association_radius_m`` of where a mapped cone
+was *last seen* is that cone too (the map keeps the first position, the last seen one
+follows the cone), so a dragged cone is not mapped again every metre. Off by default:
+the thesis' map, bit for bit (a drifting pose estimate also moves a cone's detections
+away from its first position; following them would hide the ghost cones the thesis saw).
+
 The map is stored as a list of cone positions; :meth:`ConeMap.grid` renders a raster
 "gridmap" view of it for visualisation and for consumers that want cells.
 """
@@ -29,12 +36,14 @@ class ConeMapConfig(BaseModel):
         association_radius_m: a detection closer than this (m, in ``map``) to a mapped
             cone, or to an earlier new cone of the same batch, is the same cone.
         grid_resolution_m: cell edge (m) of the raster view returned by ``grid``.
+        follow_moved_cones: also associate with each cone's last seen position.
     """
 
     model_config = ConfigDict(extra="forbid")
 
     association_radius_m: float = Field(1.0, ge=0.0, le=10.0)
     grid_resolution_m: float = Field(0.1, gt=0.0, le=5.0)
+    follow_moved_cones: bool = False
 
 
 def transform_detections(pose: Pose2D, xy_base_m: np.ndarray) -> np.ndarray:
@@ -100,6 +109,7 @@ class ConeMap:
         self._first_seen_t_s = np.zeros(0, dtype=np.float64)
         self._first_range_m = np.zeros(0, dtype=np.float64)
         self._last_added_from = np.zeros(0, dtype=np.int64)
+        self._last_seen_xy_map_m = np.zeros((0, 2), dtype=np.float64)
 
     def __len__(self) -> int:
         return len(self._xy_map_m)
@@ -120,13 +130,18 @@ class ConeMap:
             return none
         xy_base_m = np.array([d.xy_base_m[:2] for d in detections], dtype=np.float64)
         xy_map_m = transform_detections(pose, xy_base_m)
-        is_new = associate_new(self._xy_map_m, xy_map_m, self.config.association_radius_m)
+        radius_m = self.config.association_radius_m
+        is_new = associate_new(self._xy_map_m, xy_map_m, radius_m)
+        if self.config.follow_moved_cones and len(self._xy_map_m):
+            is_new &= associate_new(self._last_seen_xy_map_m, xy_map_m, radius_m)
+            self._follow(xy_map_m[~is_new])
         new = np.flatnonzero(is_new)
         if len(new) == 0:  # the usual case: every detection a known cone
             return none
         first_index = len(self._xy_map_m)
         self._last_added_from = new
         self._xy_map_m = np.vstack([self._xy_map_m, xy_map_m[new]])
+        self._last_seen_xy_map_m = np.vstack([self._last_seen_xy_map_m, xy_map_m[new]])
         self._first_seen_t_s = np.concatenate(
             [self._first_seen_t_s, [float(detections[i].t_s) for i in new]]
         )
@@ -134,6 +149,24 @@ class ConeMap:
             [self._first_range_m, [float(detections[i].range_m) for i in new]]
         )
         return np.arange(first_index, first_index + len(new), dtype=np.int64)
+
+    def _follow(self, known_xy_map_m: np.ndarray) -> None:
+        """Moves each mapped cone's last seen position to the known detection nearest
+        to it (nearer than the association radius to its first or last position)."""
+        if len(known_xy_map_m) == 0:
+            return
+        first = self._xy_map_m[:, None, :] - known_xy_map_m[None, :, :]
+        last = self._last_seen_xy_map_m[:, None, :] - known_xy_map_m[None, :, :]
+        d = np.minimum(np.hypot(first[..., 0], first[..., 1]), np.hypot(last[..., 0], last[..., 1]))
+        nearest = d.argmin(axis=1)
+        seen = d[np.arange(len(d)), nearest] <= self.config.association_radius_m
+        self._last_seen_xy_map_m[seen] = known_xy_map_m[nearest[seen]]
+
+    @property
+    def last_seen_xy_map_m(self) -> np.ndarray:
+        """(M, 2) where each cone was last seen in ``map`` (m); the first position
+        unless ``follow_moved_cones``."""
+        return self._last_seen_xy_map_m.copy()
 
     @property
     def last_added_from(self) -> np.ndarray:
