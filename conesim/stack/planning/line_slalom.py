@@ -87,21 +87,28 @@ def _left(t: np.ndarray) -> np.ndarray:
     return np.column_stack([-t[:, 1], t[:, 0]])
 
 
-def catmull_rom(points: np.ndarray, per_m: float = _DENSE_PER_M) -> tuple[np.ndarray, np.ndarray]:
+def catmull_rom(
+    points: np.ndarray, per_m: float = _DENSE_PER_M, end_turn_rad: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Dense samples of the centripetal Catmull-Rom spline through ``points``.
 
-    The end segments use mirrored phantom points (``2 P0 - P1``), so the curve starts
-    and ends along its end chords.
+    The first segment uses a mirrored phantom point (``2 P0 - P1``); the last one the
+    last chord turned by ``end_turn_rad`` after the last point (0: mirrored; the turn
+    between chords of the circle through the last three points continues that circle).
 
     Args:
         points: (K, 2) points, K >= 2, consecutive ones distinct (m).
         per_m: samples per metre of chord.
+        end_turn_rad: the phantom chord's turn from the last chord (rad, + left).
 
     Returns:
         ``(xy, knot_index)``: (N, 2) samples from the first to the last point and (K,)
         the sample index of each input point.
     """
-    p = np.vstack([2 * points[0] - points[1], points, 2 * points[-1] - points[-2]])
+    c, sn = np.cos(end_turn_rad), np.sin(end_turn_rad)
+    last = points[-1] - points[-2]
+    phantom = points[-1] + np.array([c * last[0] - sn * last[1], sn * last[0] + c * last[1]])
+    p = np.vstack([2 * points[0] - points[1], points, phantom])
     out: list[np.ndarray] = []
     knots = [0]
     for i in range(1, len(p) - 2):
@@ -237,8 +244,14 @@ def plan_line_slalom(
     a = config.offset_m
     start = np.array([start_pose.x_m, start_pose.y_m])
     heading = np.array([np.cos(start_pose.yaw_rad), np.sin(start_pose.yaw_rad)])
+    k_end = 0.0
+    if config.extend_curvature and len(line) >= 3:
+        k_end = circle_curvature_1pm(line[-3], line[-2], line[-1])
+        k_end = float(np.clip(k_end, -0.5 / a, 0.5 / a))
     if len(line) >= 2:
-        centre, knots = catmull_rom(line)
+        chord_m = float(np.hypot(*(line[-1] - line[-2])))
+        turn_rad = 2.0 * float(np.arcsin(np.clip(0.5 * k_end * chord_m, -1.0, 1.0)))
+        centre, knots = catmull_rom(line, end_turn_rad=turn_rad)
         s, tangent, kappa = _frame(centre)
     else:
         d = (line[0] - start) / max(float(np.hypot(*(line[0] - start))), 1e-9)
@@ -257,10 +270,6 @@ def plan_line_slalom(
         y = -sides[seg] * a * np.cos(np.pi * u)
         y = _cap_inside(y, kappa, a)
         pieces.append(centre + _left(tangent) * y[:, None])
-    k_end = 0.0
-    if config.extend_curvature and len(line) >= 3:
-        k_end = circle_curvature_1pm(line[-3], line[-2], line[-1])
-        k_end = float(np.clip(k_end, -0.5 / a, 0.5 / a))
     last_len = float(np.hypot(*(line[-1] - (line[-2] if len(line) >= 2 else start))))
     pieces.append(_runout(line[-1], tangent[-1], k_end, int(sides[-1]), last_len, config)[1:])
     xy = np.vstack(pieces)
