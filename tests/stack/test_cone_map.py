@@ -101,7 +101,11 @@ def test_config_rejects_unknown_and_out_of_range() -> None:
         ConeMapConfig(association_radius=1.0)
     with pytest.raises(ValidationError):
         ConeMapConfig(grid_resolution_m=0.0)
-    assert ConeMapConfig().model_dump() == {"association_radius_m": 1.0, "grid_resolution_m": 0.1}
+    assert ConeMapConfig().model_dump() == {
+        "association_radius_m": 1.0,
+        "grid_resolution_m": 0.1,
+        "follow_moved_cones": False,
+    }
 
 
 def test_last_added_from_names_the_detections_that_made_new_cones() -> None:
@@ -118,3 +122,30 @@ def test_last_added_from_names_the_detections_that_made_new_cones() -> None:
     np.testing.assert_array_equal(cone_map.last_added_from, [1, 2])
     cone_map.add(pose, [])
     assert cone_map.last_added_from.size == 0
+
+
+@pytest.mark.parametrize(("follow", "expected"), [(False, 2), (True, 1)])
+def test_a_dragged_cone_is_mapped_again_unless_followed(follow: bool, expected: int) -> None:
+    # A cone first seen at (10, 0), then pushed 0.8 m per detection: 10.8 (0.8 m from the
+    # first position: the same cone), 11.6 (1.6 m > 1 m: a new cone unless the last seen
+    # position 10.8 is followed, 0.8 m away), 12.4 (0.8 m from 11.6 either way).
+    cmap = ConeMap(ConeMapConfig(follow_moved_cones=follow))
+    pose = Pose2D(0.0, 0.0, 0.0)
+    for x in (10.0, 10.8, 11.6, 12.4):
+        cmap.add(pose, [_detection(x, 0.0)])
+    assert len(cmap) == expected
+    np.testing.assert_allclose(cmap.cones_xy_map_m[0], [10.0, 0.0])  # first detection kept
+    if follow:
+        np.testing.assert_allclose(cmap.last_seen_xy_map_m[0], [12.4, 0.0])
+
+
+def test_following_leaves_a_still_cone_map_unchanged() -> None:
+    # Two still cones seen three times with 5 cm noise: the same map with and without.
+    rng = np.random.default_rng(0)
+    maps = [ConeMap(ConeMapConfig(follow_moved_cones=f)) for f in (False, True)]
+    pose = Pose2D(0.0, 0.0, 0.0)
+    for _ in range(3):
+        dets = [_detection(x + rng.normal(0, 0.05), rng.normal(0, 0.05)) for x in (10.0, 19.0)]
+        for m in maps:
+            m.add(pose, dets)
+    np.testing.assert_array_equal(maps[0].cones_xy_map_m, maps[1].cones_xy_map_m)
