@@ -51,9 +51,10 @@ class TrackCourse(BaseModel):
     line, put in *driving order*: walked from the start pose along the line
     (:func:`~conesim.stack.planning.line_order.walk_line`; the file's row order does not
     matter, cones the walk does not reach are left out). ``first`` skips cones along
-    that order, ``stride`` keeps every n-th, ``limit`` keeps at most that many (0 =
-    all). A ``car_start`` row, if present, sets the start pose unless
-    ``[vehicle.start]`` is given."""
+    that order, ``stride`` keeps every n-th, ``min_spacing_m`` then drops a cone closer
+    than that (m) to the last one kept (a slalom for the eRod needs about 8 m),
+    ``limit`` keeps at most that many (0 = all). A ``car_start`` row, if present, sets
+    the start pose unless ``[vehicle.start]`` is given (the walk starts there)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -63,6 +64,7 @@ class TrackCourse(BaseModel):
     stride: int = Field(1, ge=1, le=10)
     first: int = Field(0, ge=0)
     limit: int = Field(0, ge=0, description="0 = all")
+    min_spacing_m: float = Field(0.0, ge=0.0, le=100.0)
 
 
 @dataclass(frozen=True)
@@ -204,7 +206,7 @@ def layout_track(
                 tag,
                 ", ".join(map(str, left)),
             )
-        picked = [line[i] for i in order][course.first :: course.stride]
+        picked = _spaced([line[i] for i in order][course.first :: course.stride], course)
         if course.limit:
             picked = picked[: course.limit]
         if len(picked) < 2:
@@ -215,6 +217,17 @@ def layout_track(
         cones.extend((KIND_OF_TAG[r.tag], r.x_m, r.y_m) for r in picked)
         lines.extend(r.line for r in picked)
     return TrackLayout(cones=cones, start=car, lines=lines)
+
+
+def _spaced(rows: list[TrackRow], course: TrackCourse) -> list[TrackRow]:
+    """``rows`` without the cones closer than ``min_spacing_m`` to the last one kept."""
+    kept: list[TrackRow] = []
+    for r in rows:
+        if not kept or math.hypot(r.x_m - kept[-1].x_m, r.y_m - kept[-1].y_m) >= (
+            course.min_spacing_m
+        ):
+            kept.append(r)
+    return kept
 
 
 def first_cone_reach_m(lateral_m: float, offset_m: float, max_curvature_1pm: float) -> float:

@@ -55,6 +55,14 @@ def test_first_stride_limit_count_along_the_driving_order(tmp_path: Path) -> Non
     assert xs == [15.0, 25.0]
 
 
+def test_min_spacing_drops_cones_too_close_to_the_last_kept(tmp_path: Path) -> None:
+    # Order 10, 15, ..., 40 (5 m apart); min 8 m: 10 kept, 15 (5 m) dropped, 20 (10 m)
+    # kept, 25 dropped, 30 kept, 35 dropped, 40 kept.
+    _track(tmp_path, LINE)
+    xs = [x for x, _ in _xy(tmp_path, _course(min_spacing_m=8.0))]
+    assert xs == [10.0, 20.0, 30.0, 40.0]
+
+
 def test_closed_loop_starts_at_the_first_cone_ahead(tmp_path: Path) -> None:
     # 12 cones on a circle of radius 10 about (0, 12), cone k at angle -90 + 30 k deg:
     # cone 0 = (0, 2) is 2 m left of the car (x = 0, not ahead); the first ahead,
