@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from conesim.msgs import Pose2D
-from conesim.stack.planning.line_order import walk_line
+from conesim.stack.planning.line_order import start_cost, walk_line
 
 log = logging.getLogger(__name__)
 
@@ -52,9 +52,11 @@ class TrackCourse(BaseModel):
     (:func:`~conesim.stack.planning.line_order.walk_line`; the file's row order does not
     matter, cones the walk does not reach are left out). ``first`` skips cones along
     that order, ``stride`` keeps every n-th, ``min_spacing_m`` then drops a cone closer
-    than that (m) to the last one kept (a slalom for the eRod needs about 8 m),
-    ``limit`` keeps at most that many (0 = all). A ``car_start`` row, if present, sets
-    the start pose unless ``[vehicle.start]`` is given (the walk starts there)."""
+    than that (m) to the last one kept (a slalom for the eRod needs about 8 m); a lap
+    that closes ahead of the car ends before a cone that, seen from the start, would
+    come before its first one; ``limit`` keeps at most that many (0 = all). A
+    ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]`` is
+    given (the walk starts there)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -207,6 +209,7 @@ def layout_track(
                 ", ".join(map(str, left)),
             )
         picked = _spaced([line[i] for i in order][course.first :: course.stride], course)
+        picked = _lap_end(pose, picked)
         if course.limit:
             picked = picked[: course.limit]
         if len(picked) < 2:
@@ -228,6 +231,17 @@ def _spaced(rows: list[TrackRow], course: TrackCourse) -> list[TrackRow]:
         ):
             kept.append(r)
     return kept
+
+
+def _lap_end(pose: Pose2D, rows: list[TrackRow]) -> list[TrackRow]:
+    """``rows`` up to (without) the first cone after the first that, seen from the start,
+    would come before the first cone (the end of a lap that closes ahead of the car: any
+    planner would take it for the first cone)."""
+    if len(rows) < 2:
+        return rows
+    cost = start_cost(pose, np.array([[r.x_m, r.y_m] for r in rows]))
+    before = np.flatnonzero(cost[1:] < cost[0])
+    return rows[: int(before[0]) + 1] if len(before) else rows
 
 
 def first_cone_reach_m(lateral_m: float, offset_m: float, max_curvature_1pm: float) -> float:

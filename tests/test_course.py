@@ -9,7 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conesim.course import TrackCourse, TrackError, check_track, layout_track, read_track_csv
+from conesim.course import (
+    TrackCourse,
+    TrackError,
+    TrackRow,
+    _lap_end,
+    check_track,
+    layout_track,
+    read_track_csv,
+)
+from conesim.msgs import Pose2D
 from conesim.scenario import ScenarioError, load_scenario
 
 HEADER = "tag,x,y,direction,x_variance,y_variance,xy_covariance\n"
@@ -75,6 +84,18 @@ def test_closed_loop_starts_at_the_first_cone_ahead(tmp_path: Path) -> None:
     assert xy[0] == pytest.approx((5.0, 12 - 8.660254), abs=1e-5)
     assert xy[1] == pytest.approx((8.660254, 7.0), abs=1e-5)
     assert xy[-1] == pytest.approx((0.0, 2.0), abs=1e-9)  # the lap ends beside the start
+
+
+def test_a_lap_that_closes_ahead_of_the_car_ends_before_its_last_cone() -> None:
+    # From the origin looking +x the walk's start cost d (2 - cos theta): (12, 0) -> 12;
+    # (20, 5): d = 20.62, cos = 0.970 -> 21.24; (25, 15): d = 29.15 -> 33.3; (5, 3):
+    # d = 5.831, cos = 0.857 -> 6.66 < 12, so the lap ends before it.
+    rows = [
+        TrackRow("blue", x, y, 0.0, i + 2)
+        for i, (x, y) in enumerate([(12.0, 0.0), (20.0, 5.0), (25.0, 15.0), (5.0, 3.0)])
+    ]
+    kept = _lap_end(Pose2D(0.0, 0.0, 0.0), rows)
+    assert [(r.x_m, r.y_m) for r in kept] == [(12.0, 0.0), (20.0, 5.0), (25.0, 15.0)]
 
 
 def test_coincident_cones_merge_with_a_warning_naming_the_lines(

@@ -123,6 +123,18 @@ def _walk_from(
     return np.asarray(order, dtype=np.int64)
 
 
+def start_cost(start_pose: Pose2D, cones_xy_m: np.ndarray, min_ahead_m: float = 0.5) -> np.ndarray:
+    """(M,) the walk's cost ``d (2 - cos(theta))`` of each cone as the first one from the
+    start (inf for a cone not ``min_ahead_m`` ahead)."""
+    cones = np.asarray(cones_xy_m, dtype=np.float64).reshape(-1, 2)
+    heading = np.array([np.cos(start_pose.yaw_rad), np.sin(start_pose.yaw_rad)])
+    delta = cones - np.array([start_pose.x_m, start_pose.y_m])
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    ahead = delta @ heading
+    cost = dist * (2.0 - ahead / np.maximum(dist, 1e-9))
+    return np.where(ahead > min_ahead_m, cost, np.inf)
+
+
 def is_closed(cones_xy_m: np.ndarray, order: np.ndarray, gap_factor: float = 1.8) -> bool:
     """Whether the walked line closes on itself: its last cone is one step from its
     first (no longer than ``gap_factor`` median links) and it has at least 4 cones."""
