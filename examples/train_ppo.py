@@ -31,12 +31,31 @@ def episode(env: gymnasium.Env, seed: int, policy) -> tuple[float, bool]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--scenario", default="slalom_10")
-    ap.add_argument("--timesteps", type=int, default=20_000, help="PPO training steps")
-    ap.add_argument("--direct", action="store_true", help="no pure pursuit underneath")
-    ap.add_argument("--eval-seeds", type=int, default=3)
-    ap.add_argument("--seed", type=int, default=0, help="training seed")
+    ap = argparse.ArgumentParser(
+        prog="python examples/train_ppo.py",
+        description=__doc__.replace("``", ""),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--scenario", default="slalom_10", help="scenario name or file (default slalom_10)"
+    )
+    ap.add_argument(
+        "--timesteps", type=int, default=20_000, help="PPO training steps (default 20000)"
+    )
+    ap.add_argument(
+        "--direct",
+        action="store_true",
+        help="the policy steers and sets the speed itself (default: a residual on top of "
+        "pure pursuit)",
+    )
+    ap.add_argument(
+        "--eval-seeds",
+        type=int,
+        default=3,
+        metavar="N",
+        help="evaluate both on scenario seeds 1000..1000+N-1 (default 3)",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     args = ap.parse_args()
     try:
         import torch

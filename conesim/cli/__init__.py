@@ -4,8 +4,8 @@ Exit codes: 0 success, 1 a failed check (e.g. an unsuccessful run with ``--check
 regression), 2 bad input (a malformed scenario, a missing file).
 
 Each verb lives in its own module of this package (:mod:`~conesim.cli.run`,
-:mod:`~conesim.cli.sweep`, :mod:`~conesim.cli.perception`); the work behind them in
-:mod:`conesim.tools`.
+:mod:`~conesim.cli.sweep`, :mod:`~conesim.cli.perception`, :mod:`~conesim.cli.browse`); the
+tables they print in :mod:`~conesim.cli.tables`; the work behind them in :mod:`conesim.tools`.
 """
 
 from __future__ import annotations
@@ -13,10 +13,44 @@ from __future__ import annotations
 import argparse
 import sys
 
+from conesim.cli.browse import add_browse_verbs
 from conesim.cli.common import EXIT_BAD_INPUT, UserError, setup_gl
 from conesim.cli.perception import add_perception_verbs
 from conesim.cli.run import add_run_verbs
 from conesim.cli.sweep import add_sweep_verb
+
+
+def version_text() -> str:
+    """``conesim X (mujoco Y, torch Z, Python W)``: the installed package's version
+    (its metadata; ``conesim.__version__`` when run from a tree without one)."""
+    import platform
+    from importlib import metadata
+
+    import conesim
+
+    def installed(name: str) -> str:
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    try:
+        own = metadata.version("conesim")
+    except metadata.PackageNotFoundError:
+        own = conesim.__version__
+    deps = f"mujoco {installed('mujoco')}, torch {installed('torch')}"
+    return f"conesim {own} ({deps}, Python {platform.python_version()})"
+
+
+class _Version(argparse.Action):
+    """``--version``: like argparse's, but the text is only made when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        print(version_text())
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,8 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="conesim",
         description="Closed-loop LiDAR + camera cone-slalom testbed on MuJoCo.",
     )
+    p.add_argument("--version", action=_Version, help="print the versions and exit")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_run_verbs(sub)  # run, validate
+    add_browse_verbs(sub)  # list, show
     add_sweep_verb(sub)
     add_perception_verbs(sub)  # dataset, train, eval-classifiers, eval-detection
     return p

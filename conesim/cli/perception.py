@@ -9,6 +9,13 @@ from pathlib import Path
 from typing import Any
 
 from conesim.cli.common import EXIT_FAILED, EXIT_OK, UserError, fmt, load, progress_bar
+from conesim.cli.tables import (
+    classifier_report,
+    dataset_table,
+    detection_tables,
+    training_table,
+    wrote_line,
+)
 from conesim.jsonio import write_json
 
 
@@ -27,13 +34,8 @@ def cmd_dataset(args: argparse.Namespace) -> int:
             args.split, args.n, args.seed, progress=lambda k: bar.update(task, completed=k)
         )
     path = write_split(Path(args.out), args.split, arrays, meta)
-    Console().print(
-        f"{args.split}: {meta['n']} crops ({meta['positives']} cones, "
-        f"{meta['n'] - meta['positives']} negatives) from {meta['scenes']} scenes in "
-        f"{meta['seconds']:.0f} s ({1e3 * meta['seconds'] / max(meta['n'], 1):.1f} ms/crop) "
-        f"-> {path}",
-        highlight=False,
-    )
+    Console().print(dataset_table(meta))
+    Console().print(wrote_line([path]), highlight=False)
     return EXIT_OK
 
 
@@ -56,23 +58,15 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
     out = Path(args.out)
     save(net, meta, out)
-    m = meta.training["metrics"]
-    for split, r in m.items():
-        Console().print(
-            f"{split:10s} acc {100 * r['accuracy']:.2f} %  TPR {100 * r['tpr']:.2f} %  "
-            f"FPR {100 * r['fpr']:.2f} %  (n={r['n']})",
-            highlight=False,
-        )
-    Console().print(f"threshold {meta.threshold:.4f}; wrote {out}", highlight=False)
+    Console().print(training_table(meta.training["metrics"], meta.threshold))
+    Console().print(wrote_line([out]), highlight=False)
     return EXIT_OK
 
 
 def cmd_eval_classifiers(args: argparse.Namespace) -> int:
     from rich.console import Console
-    from rich.table import Table
 
     from conesim.tools.evaluate import (
-        THESIS,
         crop_grids,
         evaluate_classifiers,
         markdown_table,
@@ -84,27 +78,15 @@ def cmd_eval_classifiers(args: argparse.Namespace) -> int:
         raise UserError(f"--data: {data / f'{args.split}.npz'} not found (conesim dataset)")
     res = evaluate_classifiers(data, args.split)
     out = Path(args.out)
-    t = Table(title=f"classifiers on {args.split} ({res['n']} crops, {res['positives']} cones)")
-    for col in ("approach", "acc %", "TPR %", "FPR %", "ms single", "ms batched", "thesis"):
-        t.add_column(col, justify="right")
-    for name, r in res["classifiers"].items():
-        th = THESIS[name]
-        t.add_row(name, f"{100 * r['accuracy']:.2f}", f"{100 * r['tpr']:.2f}",
-                  f"{100 * r['fpr']:.2f}", f"{r['single_ms']:.3f}", f"{r['batched_ms']:.4f}",
-                  f"{th[0]} / {th[1]} / {th[2]} / {th[3]} ms")  # fmt: skip
-    Console().print(t)
-    Console().print(
-        f"MobileNetV2-class: {res['mobilenet_v2_ms_per_crop_batched']:.2f} ms/crop "
-        f"({res['mobilenet_over_cnn']:.0f} x the CNN); CNN targets met: {res['targets_met']}",
-        highlight=False,
-    )
+    for r in classifier_report(res):
+        Console().print(r, highlight=False)
     write_json(out / "classifiers.json", {k: v for k, v in res.items() if k != "roc"})
     (out / "classifiers.md").write_text(markdown_table(res), encoding="utf-8")
     plot_roc(res, out / "roc.png")
     written = [out / "classifiers.json", out / "classifiers.md", out / "roc.png"]
     if args.split == "validation":
         written += crop_grids(data, out)
-    Console().print("wrote " + ", ".join(str(p) for p in written), highlight=False)
+    Console().print(wrote_line(written), highlight=False)
     return EXIT_OK
 
 
@@ -128,12 +110,16 @@ def cmd_eval_detection(args: argparse.Namespace) -> int:
                 bar.advance(task)
     summary = aggregate(runs)
     report = markdown_report(summary)
-    Console().print(report, highlight=False, markup=False)
+    for t in detection_tables(summary):
+        Console().print(t)
     out = Path(args.out)
     write_json(out / "detection.json", {"summary": summary, "runs": runs})
     (out / "detection.md").write_text(report, encoding="utf-8")
+    written = [out / "detection.json", out / "detection.md"]
     if args.write_baseline:
         write_json(Path(args.write_baseline), summary)
+        written.append(Path(args.write_baseline))
+    Console().print(wrote_line(written), highlight=False)
     if baseline is not None:
         fails = compare_baseline(summary, baseline, args.tolerance)
         for f in fails:
@@ -198,7 +184,7 @@ def add_perception_verbs(sub: Any) -> None:
         "train",
         help="train the LAB CNN deterministically",
         description="Train the cone CNN on DIR/train.npz (Adam, lr 0.001, batch 64, L1), "
-        "pick the threshold on DIR/validation.npz's ROC (highest TPR at FPR <= 0.5 %%) and "
+        "pick the threshold on DIR/validation.npz's ROC (highest TPR at FPR <= 0.5 %) and "
         "write the state_dict and its JSON sidecar.",
     )
     t.add_argument("--data", required=True, help="folder with train.npz and validation.npz")

@@ -13,9 +13,9 @@ from conesim.cli.common import (
     EXIT_OK,
     UserError,
     add_override_args,
-    fmt,
     load,
 )
+from conesim.cli.tables import run_table, wrote_line
 from conesim.jsonio import write_json
 
 
@@ -34,42 +34,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         console.print(f"[green]ok[/green] {path} ({scenario.name})", highlight=False)
     return EXIT_BAD_INPUT if bad else EXIT_OK
-
-
-def _summary_table(m: dict[str, Any]):
-    from rich.table import Table
-
-    t = Table(title=f"{m['scenario']} - seed {m['seed']}", show_header=True)
-    t.add_column("metric")
-    t.add_column("value", justify="right")
-    verdict = "[green]yes[/green]" if m["success"] else "[red]no[/red]"
-    rows = [
-        ("success", verdict),
-        ("cones passed / total", f"{m['cones_passed']} / {m['cones_total']}"),
-        ("cones hit", str(m["cones_hit"])),
-        ("wrong side", str(m["wrong_side"])),
-        (
-            "cones mapped (false, twice)",
-            f"{m['cones_mapped']} ({m['false_cones_in_map']}, {m['duplicate_cones_in_map']})",
-        ),
-        (
-            "map error median / max (m)",
-            f"{fmt(m['map_error_median_m'], 3)} / {fmt(m['map_error_max_m'], 3)}",
-        ),
-        ("min clearance (m)", fmt(m["min_clearance_m"])),
-        (
-            "lateral error mean / max (m)",
-            f"{fmt(m['lateral_error_mean_m'])} / {fmt(m['lateral_error_max_m'])}",
-        ),
-        ("distance (m)", fmt(m["distance_m"], 1)),
-        ("sim time (s)", fmt(m["sim_time_s"], 1)),
-        ("real-time factor", fmt(m["real_time_factor"], 1)),
-    ]
-    for k, v in m["timing_ms"].items():
-        rows.append((f"  {k} (ms/call)", fmt(v, 3)))
-    for k, v in rows:
-        t.add_row(k, v)
-    return t
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -110,8 +74,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     write_json(out / "results.json", result.metrics)
     plot_map(result, out / "map.png")
     written = [out / "results.json", out / "map.png", *_write_viz(viz, loop, out, console)]
-    Console().print(_summary_table(result.metrics))
-    Console().print(f"wrote {', '.join(str(w) for w in written)}", highlight=False)
+    if args.record_sensors:
+        written.append(observers[0].summary())
+    Console().print(run_table(result.metrics))
+    Console().print(wrote_line(written), highlight=False)
     _keep_viewer_open(viz.get("viewer"), console)
     return EXIT_OK if (result.metrics["success"] or not args.check) else EXIT_FAILED
 
@@ -214,20 +180,33 @@ class SensorRecorder:
         }
         write_json(Path(f"{stem}_frame.json"), meta)
 
+    def summary(self) -> str:
+        """``DIR/ (N scans and frames)``, for the run's "wrote" line."""
+        return f"{self.out_dir}/ ({self._count} scans and frames)"
+
 
 def add_run_verbs(sub: Any) -> None:
     """Adds ``run`` and ``validate``."""
     r = sub.add_parser(
         "run",
-        help="run a scenario headless and write results.json + map.png",
-        description="Run one scenario closed loop, headless. SCENARIO is a "
-        "file or a name in scenarios/ (e.g. slalom_10).",
+        help="run a scenario headless; print its summary; write results.json and plots",
+        description="Run one scenario closed loop, headless, with a progress bar, and print "
+        "its summary table (conesim show DIR prints it again). SCENARIO is a file or a name "
+        "in scenarios/ (conesim list shows them). Writes DIR/results.json (the metrics), "
+        "DIR/map.png (the cone map and paths, top down), DIR/camera.png (the front camera "
+        "with the perception's boxes) and DIR/timeline.png (speed, steering, errors, "
+        "detections over time); --record and --record-sensors write more.",
     )
-    r.add_argument("scenario", metavar="SCENARIO")
+    r.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or a name (conesim list)")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     add_override_args(r)
-    r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
-    r.add_argument("--duration", type=float, default=None, help="override duration_s")
+    r.add_argument(
+        "--out",
+        default="out/run",
+        metavar="DIR",
+        help="output folder for results.json, map.png, camera.png, timeline.png (default: out/run)",
+    )
+    r.add_argument("--duration", type=float, default=None, metavar="S", help="override duration_s")
     r.add_argument("--check", action="store_true", help="exit 1 if the run is not a success")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
@@ -235,7 +214,7 @@ def add_run_verbs(sub: Any) -> None:
         metavar="DIR",
         default=None,
         help="turn the LiDAR and camera on and write scans (npz, with truth labels) and "
-        "frames (png + json with K and cone boxes) to DIR",
+        "frames (png + json with K and cone boxes) to DIR (the final line names it)",
     )
     r.add_argument(
         "--sensors-every",

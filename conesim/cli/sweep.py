@@ -11,10 +11,10 @@ from conesim.cli.common import (
     EXIT_OK,
     UserError,
     add_override_args,
-    fmt,
     load,
     overrides,
 )
+from conesim.cli.tables import sweep_table, target_line, wrote_line
 
 
 def add_sweep_verb(sub: Any) -> None:
@@ -23,7 +23,7 @@ def add_sweep_verb(sub: Any) -> None:
         "sweep",
         help="run a scenario over N seeds in parallel; success rate with a 95%% interval",
         description="Run SCENARIO for seeds START..START+N-1 (a local process pool, or Ray "
-        "with --backend ray), print the success rate with its Wilson 95%% interval, cones "
+        "with --backend ray), print the success rate with its Wilson 95 % interval, cones "
         "hit per run and the clearance distribution, and write DIR/sweep.json and "
         "DIR/sweep.csv. Per-seed results do not depend on --workers or --backend. Ray is "
         "only started with --backend ray; a local Ray instance listens on all interfaces.",
@@ -37,7 +37,11 @@ def add_sweep_verb(sub: Any) -> None:
     s.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
     s.add_argument("--duration", type=float, default=None, help="override duration_s")
     s.add_argument(
-        "--min-success-rate", type=float, default=None, help="exit 1 if the rate is below"
+        "--min-success-rate",
+        type=float,
+        default=None,
+        metavar="P",
+        help="exit 1 if the success rate is below P (a fraction, e.g. 0.9)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_sweep)
@@ -63,7 +67,6 @@ def _check_sweep_args(args: argparse.Namespace) -> None:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-    from rich.table import Table
 
     from conesim.tools.sweep import sweep, write_outputs
 
@@ -94,20 +97,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     meta["backend"] = args.backend
     js, cs = write_outputs(result, Path(args.out), meta)
     s = result.summary
-    lo, hi = s["success_rate_ci95"]
-    t = Table(title=f"{scenario.name} - {s['runs']} seeds")
-    t.add_column("metric")
-    t.add_column("value", justify="right")
-    t.add_row("success", f"{s['successes']} / {s['runs']} = {100 * s['success_rate']:.0f} %")
-    t.add_row("95 % interval (Wilson)", f"{100 * lo:.0f} - {100 * hi:.0f} %")
-    t.add_row("cones hit per run (mean)", f"{s['cones_hit_per_run_mean']:.2f}")
-    hist = s["cones_hit_per_run_hist"]
-    t.add_row("runs by cones hit", ", ".join(f"{k}: {v}" for k, v in hist.items()))
-    for name in ("min_clearance_m", "final_position_error_m"):
-        q = s[name]
-        qs = " / ".join(fmt(q[k]) for k in ("p5", "p50", "p95"))
-        t.add_row(f"{name} p5 / p50 / p95", qs)
-    Console().print(t)
-    Console().print(f"wrote {js} and {cs}", highlight=False)
-    low = args.min_success_rate is not None and s["success_rate"] < args.min_success_rate
-    return EXIT_FAILED if low else EXIT_OK
+    Console().print(sweep_table(s))
+    Console().print(wrote_line([js, cs]), highlight=False)
+    if args.min_success_rate is None:
+        return EXIT_OK
+    rate, want = 100 * s["success_rate"], 100 * args.min_success_rate
+    Console().print(target_line("success rate", rate, ">=", want, " %", 0), highlight=False)
+    return EXIT_FAILED if s["success_rate"] < args.min_success_rate else EXIT_OK
