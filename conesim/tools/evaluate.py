@@ -248,12 +248,17 @@ def crop_grids(data_dir: Path, out_dir: Path, weights: Path = DEFAULT_WEIGHTS) -
         ("misclassified", wrong),
     ):
         path = out_dir / f"crops_{name}.png"
-        cv2.imwrite(str(path), _grid(crops[idx], p[idx], y[idx])[:, :, ::-1])
+        empty = f"none {name.replace('_', ' ')} ({len(y)} crops, threshold {clf.threshold:.3f})"
+        cv2.imwrite(str(path), _grid(crops[idx], p[idx], y[idx], empty=empty)[:, :, ::-1])
         out.append(path)
     return out
 
 
-def _grid(crops: np.ndarray, p: np.ndarray, y: np.ndarray, cols: int = 12) -> np.ndarray:
+def _grid(
+    crops: np.ndarray, p: np.ndarray, y: np.ndarray, cols: int = 12, empty: str = "none"
+) -> np.ndarray:
+    """Crops in rows of ``cols`` (x2, nearest), each with its score and label below;
+    with no crops, one strip saying ``empty``."""
     import cv2
 
     scale = 2
@@ -268,4 +273,7 @@ def _grid(crops: np.ndarray, p: np.ndarray, y: np.ndarray, cols: int = 12) -> np
         text = f"{p[k]:.2f} {'cone' if y[k] else 'neg'}"
         org = (c * s + 2, r * (s + 14) + s + 11)
         cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.33, colour, 1, cv2.LINE_AA)
+    if not len(crops):
+        org = (12, img.shape[0] // 2 + 8)
+        cv2.putText(img, empty, org, cv2.FONT_HERSHEY_SIMPLEX, 0.7, (60, 60, 60), 1, cv2.LINE_AA)
     return img

@@ -44,12 +44,15 @@ from conesim.viz.meshcat_server import LoopbackServer, start_loopback_server
 ROOT = "conesim"
 CONE_BOX_M = np.array([0.32, 0.32, 0.55])
 GHOST_OPACITY = 0.35
+LOOK_AHEAD_M = 8.0  # the default view aims this far ahead of the car's start
+CAMERA_FROM_TARGET_M = (17.0, 7.0, 7.5)  # behind, left of and above that point
 
 _STATIC_HTML = """<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{title}</title></head>
 <body>
 <div id="meshcat-pane"></div>
+{legend}
 <script>
 {mainminjs}
 </script>
@@ -60,10 +63,36 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 <style>
 body {{ margin: 0; }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+#legend {{ position: absolute; left: 8px; bottom: 8px; padding: 6px 8px; font: 12px sans-serif;
+  color: #eee; background: rgba(20, 20, 20, 0.7); border-radius: 4px; line-height: 1.5; }}
+#legend span {{ display: inline-block; width: 14px; height: 10px; margin-right: 6px;
+  vertical-align: middle; border: 1px solid #999; }}
 </style>
 </body>
 </html>
 """
+
+
+#: the replay's colours, as in map.png: (CSS background of the swatch, what it is)
+LEGEND = (
+    ("#ff5400", "cone (red ring: hit)"),
+    ("rgba(51, 153, 255, 0.5)", "blue ghost: the car where the stack believes it is"),
+    ("linear-gradient(90deg, #1a33e6, #1acce6, #33e633)", "LiDAR points, diffuse (0-100)"),
+    ("linear-gradient(90deg, #ffe600, #ff0000)", "LiDAR points, retroreflective (101-255)"),
+    ("#00e676", "candidate box accepted by the classifier"),
+    ("#9e9e9e", "candidate box rejected"),
+    ("#00b8d4", "classified cone (this scan)"),
+    ("#1a237e", "mapped cone (cross)"),
+    ("#22cc22", "planned path (believed)"),
+    ("#e53935", "driven path (believed)"),
+    ("#222222", "driven path (true)"),
+)
+
+
+def legend_html() -> str:
+    """The colour key drawn over the replay (bottom left)."""
+    rows = "".join(f'<div><span style="background: {c}"></span>{t}</div>' for c, t in LEGEND)
+    return f'<div id="legend">{rows}</div>'
 
 
 class OfflineWindow:
@@ -100,7 +129,9 @@ class OfflineWindow:
             blobs = [node.object, *node.properties, node.transform, node.animation]
             parts.extend(create_command(b) for b in blobs if b is not None)
         js = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
-        return _STATIC_HTML.format(title=self.title, mainminjs=js, commands="".join(parts))
+        return _STATIC_HTML.format(
+            title=self.title, legend=legend_html(), mainminjs=js, commands="".join(parts)
+        )
 
 
 def _pose_matrix(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
@@ -217,7 +248,10 @@ class _Scene:
 
     def _ground(self, loop) -> None:
         xy = np.vstack([loop.world.cone_positions_xyz_m()[:, :2], [[0.0, 0.0]]])
-        self._frame_camera(xy)
+        w = loop.world
+        car = w.data.xpos[w.chassis_body_id][:2]
+        yaw = float(np.arctan2(*w.data.xmat[w.chassis_body_id].reshape(3, 3)[[1, 0], 0]))
+        self._frame_camera(car, yaw)
         for p in loop.world.props:
             xy = np.vstack([xy, [[p.x_m, p.y_m]]])
         lo, hi = xy.min(axis=0) - 60.0, xy.max(axis=0) + 60.0
@@ -228,18 +262,23 @@ class _Scene:
         )
         self.vis["ground"].set_transform(T)
 
-    def _frame_camera(self, xy: np.ndarray) -> None:
-        """Looks at the course from behind the start, left and above. meshcat 0.3.2's
-        orbit controls always aim at the origin, so the scene is shifted to put the
-        course centre there."""
-        centre = (xy.min(axis=0) + xy.max(axis=0)) / 2
-        span = float(np.ptp(xy, axis=0).max()) + 10.0
+    def _frame_camera(self, car_xy: np.ndarray, car_yaw_rad: float) -> None:
+        """Looks from behind the car's start, to the side and above, at a point
+        ``LOOK_AHEAD_M`` ahead of it: the car is large in the first view and the first
+        cones are in it. meshcat 0.3.2's orbit controls always aim at the origin, so the
+        scene is shifted to put that point there; a replay shifts it with the car
+        (:meth:`_Sink.follow`), so the view keeps the car at that distance while it
+        drives (orbit and zoom with the mouse as usual)."""
+        heading = np.array([np.cos(car_yaw_rad), np.sin(car_yaw_rad)])
+        left = np.array([-heading[1], heading[0]])
+        self._look_ahead_xy = LOOK_AHEAD_M * heading
         T = np.eye(4)
-        T[:2, 3] = -centre
+        T[:2, 3] = -(car_xy + self._look_ahead_xy)
         self.vis.set_transform(T)
-        offset = np.array([-0.3, -0.33, 0.26]) * span  # world x, y, z from the centre
+        back, side, up = CAMERA_FROM_TARGET_M
+        xy = -back * heading + side * left  # world x, y of the camera from the target
         # The camera object lives in meshcat's y-up "rotated" frame: (x, z, -y).
-        rotated = [float(offset[0]), float(offset[2]), float(-offset[1])]
+        rotated = [float(xy[0]), float(up), float(-xy[1])]
         self.vis["/Cameras/default/rotated/<object>"].set_property("position", rotated)
 
     # -- every frame -------------------------------------------------------------
@@ -248,6 +287,7 @@ class _Scene:
         d = w.data
         for b in self._ego_ids:
             self.sink.transform(f"car/{b}", scene3d.body_pose(d, b))
+        self.sink.follow(d.xpos[w.chassis_body_id][:2] + self._look_ahead_xy)
         est = loop.autonomy.pose
         z = float(d.xpos[w.chassis_body_id][2])
         self.sink.transform("ghost", _pose_matrix(est.x_m, est.y_m, est.yaw_rad, z))
@@ -375,6 +415,10 @@ class _Sink:
     def want_cloud(self, loop) -> bool:
         return True
 
+    def follow(self, target_xy: np.ndarray) -> None:
+        """Moves the scene so that ``target_xy`` (world) is where the camera looks; the
+        live viewer keeps its first view (the user steers it)."""
+
 
 class _LiveSink(_Sink):
     def __init__(self, vis: Visualizer) -> None:
@@ -412,6 +456,12 @@ class _AnimationSink(_Sink):
             f[path].set_transform(T)
         if self.frame == 0:
             self.vis[path].set_transform(T)
+
+    def follow(self, target_xy: np.ndarray) -> None:
+        T = np.eye(4)
+        T[:2, 3] = -np.asarray(target_xy, dtype=np.float64)
+        with self.anim.at_frame(self.vis, self.frame) as f:
+            f.set_transform(T)
 
     def _visible(self, path: str, value: bool) -> None:
         with self.anim.at_frame(self.vis, self.frame) as f:

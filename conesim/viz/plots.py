@@ -33,6 +33,7 @@ if TYPE_CHECKING:
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 NEAR_M, FAR_M = 4.0, 20.0  # cones count as "in view" for the snapshot between these ranges
 MIN_DEPTH_M = 0.05  # a box is drawn only if all its points are this far in front of the camera
@@ -164,9 +165,11 @@ class PlotRecorder:
             radius = cone_radius_m(w)
             boxes = cone_boxes_px(K, T, xyz, radius, cone_heights_m(m, w.cone_body_ids))
             dist = np.linalg.norm(xyz[:, :2] - data.site_xpos[w.camera_site_id][:2], axis=1)
-            for b, dd in zip(boxes, dist, strict=True):
+            labels = _LabelPlacer(boxes[np.isfinite(boxes).all(axis=1)])
+            for k in np.argsort(dist):
+                b = boxes[k]
                 if np.isfinite(b).all() and b[2] > 0 and b[0] < width_px and b[3] > 0:
-                    _box(ax, b, "lime", f"cone {dd:.1f} m")
+                    _box(ax, b, "lime", f"cone {dist[k]:.1f} m", labels)
             title = "true cones projected (ground-truth detector; no perception stage)"
         ax.set_title(f"front camera at t = {snap.t_s:.2f} s: {title}", fontsize=9)
         ax.set_xlim(0, width_px)
@@ -177,8 +180,13 @@ class PlotRecorder:
 
     @staticmethod
     def _draw_candidates(ax, cands: _Candidates, scale: float) -> str:
-        for b, s, a in zip(cands.boxes_px * scale, cands.scores, cands.accepted, strict=False):
-            _box(ax, b, "lime" if a else "red", f"{s:.2f}")
+        boxes = cands.boxes_px * scale
+        labels = _LabelPlacer(boxes)
+        # near (large) boxes first: their labels keep the place right above the box
+        order = np.argsort(-(boxes[:, 3] - boxes[:, 1])) if len(boxes) else []
+        for k in order:
+            colour = "lime" if cands.accepted[k] else "red"
+            _box(ax, boxes[k], colour, f"{cands.scores[k]:.2f}", labels)
         n, n_acc = len(cands.boxes_px), int(cands.accepted.sum())
         return f"{n} LiDAR candidates, {n_acc} classified as cones (score)"
 
@@ -199,10 +207,16 @@ class PlotRecorder:
         a.plot(t, np.degrees(log["steer_rad"]), label="steering (actuator)")
         a.plot(t, np.degrees(log["cmd_steer_rad"]), "--", label="commanded")
         a.set_ylabel("steering [deg]")
+        t_end = _path_end_time_s(t, est, path)
+        if t_end is not None:
+            a.axvline(t_end, color="grey", ls=":", lw=1.0, label="car at the path's end")
         a = axes[2]
         if len(path) >= 2 and len(t):
-            a.plot(t, metrics.distance_to_polyline(est[:, :2], path), label="believed to path")
-            a.plot(t, metrics.distance_to_polyline(true[:, :2], path), label="true to path")
+            # truth wide under, belief dashed on top: with a ground-truth pose both show
+            a.plot(t, metrics.distance_to_polyline(true[:, :2], path), color="C1", lw=3.0,
+                   alpha=0.6, label="true to path")  # fmt: skip
+            a.plot(t, metrics.distance_to_polyline(est[:, :2], path), "--", color="C0",
+                   label="believed to path")  # fmt: skip
         if len(t):
             err = np.hypot(*(est[:, :2] - true[:, :2]).T)
             a.plot(t, err, ":", color="k", label="estimate - truth")
@@ -214,6 +228,10 @@ class PlotRecorder:
             a.step(tl.t_s, tl.candidates, where="post", label="LiDAR candidates")
             a.step(tl.t_s, tl.accepted, where="post", label="accepted by classifier")
         a.set_ylabel("count")
+        counts = np.concatenate([tl.detections, np.nan_to_num(tl.candidates)])
+        top = float(counts.max()) if counts.size else 1.0
+        a.set_ylim(-0.2, max(top, 1.0) + 0.4)  # from 0, at least 0 and 1: whole ticks
+        a.yaxis.set_major_locator(MaxNLocator(integer=True))
         a.set_xlabel("time [s]")
         for a in axes:
             a.grid(True, alpha=0.3)
@@ -224,12 +242,66 @@ class PlotRecorder:
         return _save(fig, out_path)
 
 
-def _box(ax, b, colour: str, label: str) -> None:
+def _path_end_time_s(t: np.ndarray, est: np.ndarray, path: np.ndarray) -> float | None:
+    """When the believed rear axle first came within 0.5 m of the planned path's last
+    point: from there pure pursuit's goal is the path's end itself, ever nearer, and its
+    steering command swings to the lock (a controller matter, not the plot's)."""
+    if len(path) < 2 or not len(t):
+        return None
+    near = np.hypot(*(est[:, :2] - path[-1]).T) < 0.5
+    return float(t[np.argmax(near)]) if near.any() else None
+
+
+class _LabelPlacer:
+    """Places box labels (image pixels) so that none covers another label or another
+    box: above the box if free, else below it, else stacked further up, with a thin
+    leader line to the box."""
+
+    CHAR_W_PX, LINE_H_PX = 4.6, 11.0  # 7 pt DejaVu Sans at 100 dpi, with its padding
+
+    def __init__(self, boxes_px: np.ndarray) -> None:
+        self.boxes = [tuple(float(x) for x in b) for b in np.asarray(boxes_px).reshape(-1, 4)]
+        self.taken: list[tuple[float, float, float, float]] = []
+
+    def place(self, box_px, text: str) -> tuple[float, float, bool]:
+        """The label's bottom-left corner (u, v) for ``box_px`` (u0, v0, u1, v1), and
+        whether it was stacked away from the box."""
+        u0, v0, _, v1 = (float(x) for x in box_px)
+        w, h = self.CHAR_W_PX * len(text) + 4.0, self.LINE_H_PX
+        tries = [v0 - 3.0, v1 + h + 3.0] + [v0 - 3.0 - k * h for k in range(1, 12)]
+        own = (u0, v0, float(box_px[2]), v1)
+        others = [b for b in self.boxes if b != own]
+        rects = [(u0, v - h, u0 + w, v) for v in tries]
+        free = (
+            i
+            for i, r in enumerate(rects)
+            if not any(_overlap(r, t) for t in self.taken)
+            and not any(_overlap(r, b) for b in others)
+        )
+        k = next(
+            free,
+            next(
+                (i for i, r in enumerate(rects) if not any(_overlap(r, t) for t in self.taken)),
+                len(rects) - 1,
+            ),
+        )
+        self.taken.append(rects[k])
+        return u0, tries[k], k >= 2
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _box(ax, b, colour: str, label: str, labels: _LabelPlacer) -> None:
     u0, v0, u1, v1 = b
     ax.add_patch(Rectangle((u0, v0), u1 - u0, v1 - v0, fill=False, ec=colour, lw=1.5))
+    u, v, stacked = labels.place(b, label)
+    if stacked:  # moved away from the box: a leader line back to it
+        ax.plot([u + 2.0, u0 + 2.0], [v, v0], color=colour, lw=0.6)
     ax.text(
-        u0,
-        v0 - 3,
+        u,
+        v,
         label,
         color=colour,
         fontsize=7,

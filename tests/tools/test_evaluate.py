@@ -9,7 +9,7 @@ import torch
 
 from conesim.stack.perception.classifiers import make_classifier
 from conesim.tools.dataset import write_split
-from conesim.tools.evaluate import THESIS, evaluate_classifiers, markdown_table
+from conesim.tools.evaluate import THESIS, _grid, crop_grids, evaluate_classifiers, markdown_table
 
 
 @pytest.fixture(scope="module")
@@ -56,3 +56,22 @@ def test_roc_ends_at_the_corner_and_the_table_has_every_row(evaluated):
     assert table.startswith("Split `validation`: 40 crops (20 cones)")
     assert all(f"| {name} |" in table for name in THESIS)
     assert res["mobilenet_v2_ms_per_crop_batched"] > 0
+
+
+def test_empty_crop_grid_says_so() -> None:
+    img = _grid(np.zeros((0, 32, 32, 3), np.uint8), np.zeros(0), np.zeros(0), empty="none here")
+    # a white strip with dark text on it, not a blank one
+    assert img.shape[0] >= 60 and img.shape[1] >= 600
+    assert int((img.max(axis=-1) < 128).sum()) > 200
+
+
+def test_crop_grids_write_every_picture_non_blank(evaluated, tmp_path) -> None:
+    import cv2
+
+    res, arrays = evaluated
+    data = tmp_path / "crops"
+    meta = {"split": "validation", "seed": 0, "n": 40, "positives": 20, "scenes": 1}
+    write_split(data, "validation", arrays, meta)
+    for path in crop_grids(data, tmp_path):
+        img = cv2.imread(str(path))
+        assert int((img.max(axis=-1) < 128).sum()) > 200, path.name  # crops or words
