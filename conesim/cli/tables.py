@@ -75,13 +75,22 @@ def run_table(m: dict[str, Any]) -> Table:
         ("distance (m)", fmt(m["distance_m"], 1)),
         ("sim time (s)", fmt(m["sim_time_s"], 1)),
         ("wall time (s)", fmt(m.get("wall_time_s"), 1)),
-        ("real-time factor (sim s per wall s)", fmt(m["real_time_factor"], 1)),
+        ("real-time factor (sim s / wall s)", _real_time(m["real_time_factor"])),
     ]
     for k, v in m["timing_ms"].items():
         rows.append((f"  {k} (ms/call)", fmt(v, 3)))
     for k, v in rows:
         t.add_row(k, v)
     return t
+
+
+def _real_time(factor: float | None) -> str:
+    """``3.0 (3.0x faster than real time)``; below 1, how many times slower."""
+    if factor is None or factor <= 0:
+        return "-"
+    if factor >= 1.0:
+        return f"{factor:.1f} ({factor:.1f}x faster than real time)"
+    return f"{factor:.1f} ({1 / factor:.1f}x slower than real time)"
 
 
 # -- conesim sweep -----------------------------------------------------------------

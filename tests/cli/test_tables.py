@@ -96,7 +96,17 @@ def test_run_table_fits_with_long_stage_names() -> None:
     text = tables.render([tables.run_table(m)])
     _fits(text)
     assert "1234.568" in text
-    assert "real-time factor (sim s per wall s)" in text
+    assert "real-time factor (sim s / wall s)" in text
+
+
+@pytest.mark.parametrize(
+    ("factor", "text"),
+    [(3.0, "3.0 (3.0x faster than real time)"), (0.5, "0.5 (2.0x slower than real time)")],
+)
+def test_real_time_factor_says_what_it_means(factor: float, text: str) -> None:
+    m = json.loads((Path(__file__).parent / "fixtures" / "results.json").read_text())
+    m["real_time_factor"] = factor
+    assert text in tables.render([tables.run_table(m)])
 
 
 def test_wrote_line() -> None:
