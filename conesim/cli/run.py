@@ -74,8 +74,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     write_json(out / "results.json", result.metrics)
     plot_map(result, out / "map.png")
     written = [out / "results.json", out / "map.png", *_write_viz(viz, loop, out, console)]
-    if args.record_sensors:
-        written.append(observers[0].summary())
+    written += [o.summary() for o in observers if isinstance(o, SensorRecorder)]
     Console().print(run_table(result.metrics))
     Console().print(wrote_line(written), highlight=False)
     _keep_viewer_open(viz.get("viewer"), console)

@@ -92,3 +92,13 @@ def test_train_ppo_example_help_is_complete() -> None:
     for option in ("--scenario", "--timesteps", "--direct", "--eval-seeds", "--seed"):
         line = next(x for x in r.stdout.splitlines() if x.strip().startswith(option))
         assert len(line.split()) > 2 or option == "--timesteps", line  # it has a help text
+
+
+def test_record_sensors_dir_is_in_the_wrote_line(tmp_path: Path, capsys) -> None:
+    sensors = tmp_path / "sensors"
+    argv = ["run", "slalom_2", "--duration", "1", "--perception", "ground_truth", "--quiet"]
+    argv += ["--out", str(tmp_path / "run"), "--record-sensors", str(sensors)]
+    assert main([*argv, "--sensors-every", "0.5"]) == 0
+    wrote = " ".join(capsys.readouterr().out.split("\nwrote ")[1].split())
+    assert f"{sensors}/ (" in wrote and "scans and frames)" in wrote
+    assert sorted(p.name for p in sensors.glob("*_cloud.npz"))
