@@ -35,7 +35,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.markup import escape
 
-    from conesim.cli.tables import _table
+    from conesim.cli.tables import make_table
     from conesim.scenario import SCENARIO_DIR
 
     folders = [SCENARIO_DIR, *(Path(d) for d in args.dirs)]
@@ -44,11 +44,17 @@ def cmd_list(args: argparse.Namespace) -> int:
             raise UserError(f"{d}: not a folder")
     console = Console()
     for folder in dict.fromkeys(f.resolve() for f in folders):
+        rows = scenario_rows(folder)
         shipped = folder == SCENARIO_DIR.resolve()
-        title = "scenarios (conesim run NAME)" if shipped else f"{folder} (conesim run FILE)"
-        t = _table(title, "name" if shipped else "file", "description", names=2, keys=1)
-        for p, desc in scenario_rows(folder):
-            t.add_row(escape(p.stem if shipped else str(p)), escape(desc))
+        if shipped:
+            title, head = "scenarios (conesim run NAME)", "name"
+        else:
+            title, head = f"{folder} (conesim run {folder}/FILE)", "file"
+        t = make_table(title, head, "description", names=2)
+        names = [p.stem if shipped else p.name for p, _ in rows]
+        t.columns[0].min_width = min(max((len(n) for n in names), default=4), 32)
+        for name, (_, desc) in zip(names, rows, strict=True):
+            t.add_row(escape(name), escape(desc))
         console.print(t)
     return EXIT_OK
 

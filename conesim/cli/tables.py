@@ -21,9 +21,9 @@ from conesim.cli.common import fmt
 WIDTH = 80  # the terminal the tables are made to fit
 
 
-def _table(title: str, *columns: str, names: int = 1, keys: int = 0) -> Table:
-    """A table whose first ``names`` columns wrap and whose other columns (numbers) never
-    do; of the name columns, the first ``keys`` (identifiers) do not wrap either."""
+def make_table(title: str, *columns: str, names: int = 1) -> Table:
+    """A table whose first ``names`` columns (names, descriptions) wrap and whose other
+    columns (numbers) never do."""
     t = Table(
         title=title,
         box=box.SIMPLE_HEAD,
@@ -34,7 +34,7 @@ def _table(title: str, *columns: str, names: int = 1, keys: int = 0) -> Table:
     )
     for i, col in enumerate(columns):
         if i < names:
-            t.add_column(col, overflow="fold", no_wrap=i < keys)
+            t.add_column(col, overflow="fold")
         else:
             t.add_column(col, justify="right", no_wrap=True)
     return t
@@ -52,7 +52,7 @@ def render(renderables: Iterable[RenderableType], width: int = WIDTH) -> str:
 # -- conesim run -------------------------------------------------------------------
 def run_table(m: dict[str, Any]) -> Table:
     """The summary of one run from its metrics (``results.json``)."""
-    t = _table(f"{m['scenario']} - seed {m['seed']}", "metric", "value")
+    t = make_table(f"{m['scenario']} - seed {m['seed']}", "metric", "value")
     verdict = "[green]yes[/green]" if m["success"] else "[red]no[/red]"
     rows = [
         ("success", verdict),
@@ -97,7 +97,7 @@ def _real_time(factor: float | None) -> str:
 def sweep_table(s: dict[str, Any]) -> Table:
     """The summary of a sweep (``sweep.json``'s ``summary``)."""
     lo, hi = s["success_rate_ci95"]
-    t = _table(f"{s['scenario']} - {s['runs']} seeds", "metric", "value")
+    t = make_table(f"{s['scenario']} - {s['runs']} seeds", "metric", "value")
     t.add_row("success", f"{s['successes']} / {s['runs']} = {100 * s['success_rate']:.0f} %")
     t.add_row("95 % interval (Wilson)", f"{100 * lo:.0f} - {100 * hi:.0f} %")
     t.add_row("cones hit per run (mean)", f"{s['cones_hit_per_run_mean']:.2f}")
@@ -152,7 +152,7 @@ def classifier_target_lines(res: dict[str, Any]) -> list[str]:
 # -- conesim eval-classifiers ------------------------------------------------------
 def classifier_table(res: dict[str, Any]) -> Table:
     """The thesis' classifier table (``classifiers.json``), ours beside the thesis'."""
-    t = _table(
+    t = make_table(
         f"classifiers on {res['split']} ({res['n']} crops, {res['positives']} cones; "
         "ms/crop: one CPU thread)",
         "approach",
@@ -202,7 +202,7 @@ def detection_tables(summary: dict[str, Any], per_table: int = 2) -> list[Table]
 
 def _detection_table(summary: dict[str, Any]) -> Table:
     heads = [_fold(name, 20) for name in summary]  # a long scenario name must not widen it
-    t = _table("detection (range from the LiDAR; n = cone sightings)", "quantity", *heads)
+    t = make_table("detection (range from the LiDAR; n = cone sightings)", "quantity", *heads)
     first = next(iter(summary.values()))
     rows: list[tuple[str, list[str]]] = [
         ("seeds ok", [f"{s['success']}/{len(s['seeds'])}" for s in summary.values()])
@@ -243,7 +243,7 @@ def _pair(s: dict[str, Any], key: str, decimals: int) -> str:
 # -- conesim train / dataset -------------------------------------------------------
 def training_table(metrics: dict[str, dict[str, Any]], threshold: float) -> Table:
     """The trained CNN's rates per split at its operating threshold."""
-    t = _table(f"CNN at threshold {threshold:.4f}", "split", "acc %", "TPR %", "FPR %", "crops")
+    t = make_table(f"CNN at threshold {threshold:.4f}", "split", "acc %", "TPR %", "FPR %", "crops")
     for split, r in metrics.items():
         t.add_row(
             split,
@@ -258,7 +258,7 @@ def training_table(metrics: dict[str, dict[str, Any]], threshold: float) -> Tabl
 def dataset_table(meta: dict[str, Any]) -> Table:
     """One generated split (``write_split``'s meta)."""
     n = meta["n"]
-    t = _table(f"dataset {meta['split']}", "metric", "value")
+    t = make_table(f"dataset {meta['split']}", "metric", "value")
     t.add_row("crops (cones, negatives)", f"{n} ({meta['positives']}, {n - meta['positives']})")
     t.add_row("scenes", str(meta["scenes"]))
     t.add_row("time (s)", f"{meta['seconds']:.0f}")

@@ -42,6 +42,7 @@ def test_list_reads_a_given_folder(tmp_path: Path, capsys: pytest.CaptureFixture
     assert main(["list", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "slalom_10" in out and "mine.toml" in out and "broken.toml" in out
+    assert "…" not in out
 
 
 def test_list_of_a_missing_folder_is_exit_2(tmp_path: Path) -> None:
