@@ -16,12 +16,12 @@ Angles are in degrees in the file (``yaw_deg``) and radians everywhere inside.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from conesim.course import TrackCourse, TrackError, check_track, track_cones

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import tomllib
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from conesim.cli.common import EXIT_OK, UserError
 
