@@ -31,12 +31,21 @@ classifies them. A return is dropped with probability ``exp(-snr)``, where
 so that a 10 % diffuse target at normal incidence is seen at 100 m half of the time
 (the VLP-16's specified range), so weak, grazing, far returns (asphalt far away) drop
 out first. Range noise is Gaussian (default 1.5 cm, inside the +-3 cm spec).
+
+Ray casting (``backend``): ``"embree"`` (the default) casts with Embree's BVH
+(:mod:`sim.sensors.lidar_embree`): the rays of each tick's slice are recorded with the
+sensor pose then, the moving geoms (cones) are cast per run of ticks in which none of
+them moved, the static geoms once for the whole scan at its end (they do not change), and
+every hit is recomputed in float64 with MuJoCo's formulas, so the scans are those of
+``"mujoco"`` (per-tick ``mj_multiRay``): the same hits, geoms and labels, ranges within
+~1e-14 m (tested on ``busy_street`` and with a cone being knocked over).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -70,6 +79,11 @@ class LidarConfig(BaseModel):
     range_falloff_m: float = Field(80.0, gt=1.0, le=1000.0, description="r0 of the falloff")
     dropout: bool = True
     motion_distortion: bool = True
+    backend: Literal["embree", "mujoco"] = Field(
+        "embree",
+        description="ray caster: Embree's BVH (sim/sensors/lidar_embree.py) or mj_multiRay; "
+        "the same scans (float64 hits, ties broken as mj_multiRay does)",
+    )
 
     @model_validator(mode="after")
     def _ranges(self) -> LidarConfig:
@@ -201,6 +215,13 @@ class Vlp16:
         #: 4x4 mounting transform, ``lidar`` in ``base``
         self.T_base_from_lidar = T
         self.last_labels = PointLabels(*(np.zeros(0, np.int32) for _ in range(3)))
+        self._caster = None
+        if config.backend == "embree":
+            from sim.sensors.lidar_embree import EmbreeCaster
+
+            self._caster = EmbreeCaster(m, world.data, WORLD_GEOMGROUP, chassis)
+            self._origin = np.zeros((self.n_rays, 3))
+            self._bufs = (self._origin, self._dirs_world, self._geomid, self._dist, self._normal)
 
     # -- pose ---------------------------------------------------------------------------
     def pose_world(self) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +236,10 @@ class Vlp16:
         w = self._world
         pos, R = self.pose_world()
         np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])
+        if self._caster is not None:  # cast against the static geoms at the scan's end
+            self._origin[a:b] = pos
+            self._caster.record(a, b, self._bufs)
+            return
         mujoco.mj_multiRay(
             w.model,
             w.data,
@@ -259,6 +284,8 @@ class Vlp16:
 
     def _finish(self, t_s: np.ndarray, stamp_s: float) -> PointCloud:
         """Turns the scan buffers into a cloud: noise, intensity, dropout, labels."""
+        if self._caster is not None:
+            self._caster.flush(self.n_rays, self._bufs, self.config.range_max_m)
         cfg, w, rng = self.config, self._world, self._rng
         gid = self._geomid
         hit = (gid >= 0) & (self._dist >= cfg.range_min_m) & (self._dist <= cfg.range_max_m)

@@ -1,0 +1,612 @@
+"""An Embree BVH ray caster that returns what ``mujoco.mj_multiRay`` returns.
+
+Embree 4 (through ``embreex``) finds the first triangle a ray hits in a bounding volume
+hierarchy in ~0.1 us a ray, where ``mj_multiRay`` tests every geom whose angular extent
+the ray crosses (~0.5 us a ray on ``busy_street``). Embree works in float32; every hit is
+therefore recomputed in float64 with MuJoCo's own formulas (``engine_ray.c``), so the
+distances and normals are ``mj_multiRay``'s to rounding, not to float32's ~1e-5 m:
+
+- *flat* geoms (boxes, planes, meshes) are triangulated exactly (a box: 12 triangles; a
+  plane: its rendered rectangle, front face only, as ``ray_plane``; a mesh: MuJoCo's own
+  faces); the distance is the float64 intersection with the hit triangle's plane;
+- *curved* geoms (spheres, capsules, cylinders, ellipsoids) enter the BVH as their
+  bounding boxes (proxies), slightly enlarged; a ray that enters one is tested against the
+  exact quadric (``ray_sphere``, ``ray_capsule``, ``ray_cylinder``, ``ray_ellipsoid``,
+  vectorised), and goes on through the proxies behind it until the next one starts beyond
+  the best hit; so the silhouettes are MuJoCo's, not a tessellation's.
+
+The geoms a caster sees are those ``mj_multiRay`` sees with the same ``geomgroup`` and
+``bodyexclude`` (and none whose geom or material alpha is 0, as ``ray_eliminate``).
+Geoms of bodies welded to the world are *static*: triangulated once. The others
+(cones) form a small scene of their own, rebuilt only when one of them has moved since
+the last build (resting cones sleep and do not move). Height fields are not supported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from embreex import mesh_construction, rtcore_scene
+
+_G = mujoco.mjtGeom
+FLAT_TYPES = (int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH))
+CURVED_TYPES = (
+    int(_G.mjGEOM_SPHERE),
+    int(_G.mjGEOM_CAPSULE),
+    int(_G.mjGEOM_CYLINDER),
+    int(_G.mjGEOM_ELLIPSOID),
+)
+_MINVAL = 1e-15  # mjMINVAL
+_PLANE_INF_M = 1e4  # half size of a plane MuJoCo treats as infinite (size 0)
+_PROXY_PAD = 1e-3  # proxies: 0.1 % + 1 mm larger than the geom's bounding box
+_STEP_M = 1e-5  # past a proxy face before casting on
+_MAX_PROXY_STEPS = 32
+
+# Box corners (-1/+1 per axis) and its 12 triangles.
+_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+_BOX_TRIS = np.array(
+    [
+        [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5],  # -x, +x
+        [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],  # -y, +y
+        [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],  # -z, +z
+    ]
+)  # fmt: skip
+
+
+def visible_geoms(model: mujoco.MjModel, geomgroup: np.ndarray, bodyexclude: int) -> np.ndarray:
+    """Ids of the geoms ``mj_multiRay`` can hit with this filter (``ray_eliminate``)."""
+    g = np.arange(model.ngeom)
+    grp = np.clip(model.geom_group, 0, 5)
+    ok = (geomgroup[grp] != 0) & (model.geom_bodyid != bodyexclude)
+    mat = model.geom_matid
+    alpha = np.where(mat >= 0, model.mat_rgba[np.maximum(mat, 0), 3], model.geom_rgba[:, 3])
+    ok &= alpha != 0
+    unsupported = ok & ~np.isin(model.geom_type, FLAT_TYPES + CURVED_TYPES)
+    if unsupported.any():
+        kinds = sorted({_G(int(t)).name for t in model.geom_type[unsupported]})
+        raise ValueError(f"embree lidar: unsupported geom types {', '.join(kinds)}")
+    return g[ok]
+
+
+def _to_world(local: np.ndarray, pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """(n, k, 3) local points of n geoms -> world, with geom poses (n, 3), (n, 9)."""
+    return np.einsum("nij,nkj->nki", mat.reshape(-1, 3, 3), local) + pos[:, None, :]
+
+
+def _box_tris(half: np.ndarray, pos: np.ndarray, mat: np.ndarray) -> np.ndarray:
+    """(n * 12, 3, 3) world triangles of n boxes with half sizes (n, 3)."""
+    corners = _to_world(_CORNERS[None] * half[:, None, :], pos, mat)  # (n, 8, 3)
+    return corners[:, _BOX_TRIS].reshape(-1, 3, 3)
+
+
+def triangulate(
+    model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The flat geoms among ``geoms`` as float64 world triangles, at ``data``'s poses.
+
+    Returns:
+        tris: (T, 3, 3) triangle vertices in the world frame (m).
+        tri_geom: (T,) int32 geom id of each triangle.
+    """
+    types = model.geom_type[geoms]
+    pos, mat, size = data.geom_xpos, data.geom_xmat, model.geom_size
+    parts, ids = [], []
+    box = geoms[types == _G.mjGEOM_BOX]
+    if len(box):
+        parts.append(_box_tris(size[box], pos[box], mat[box]))
+        ids.append(np.repeat(box, 12))
+    plane = geoms[types == _G.mjGEOM_PLANE]
+    if len(plane):
+        half = np.where(size[plane, :2] > 0, size[plane, :2], _PLANE_INF_M)
+        quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)[None] * half[:, None, :]
+        quad = np.concatenate([quad, np.zeros((len(plane), 4, 1))], axis=2)
+        w = _to_world(quad, pos[plane], mat[plane])
+        parts.append(w[:, [[0, 1, 2], [0, 2, 3]]].reshape(-1, 3, 3))
+        ids.append(np.repeat(plane, 2))
+    for g in geoms[types == _G.mjGEOM_MESH]:
+        mid = model.geom_dataid[g]
+        v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
+        f0, nf = model.mesh_faceadr[mid], model.mesh_facenum[mid]
+        vert = model.mesh_vert[v0 : v0 + nv].astype(np.float64)
+        face = model.mesh_face[f0 : f0 + nf]
+        w = _to_world(vert[None], pos[g][None], mat[g][None])[0]
+        parts.append(w[face])
+        ids.append(np.full(nf, g))
+    if not parts:
+        return np.zeros((0, 3, 3)), np.zeros(0, np.int32)
+    return np.concatenate(parts), np.concatenate(ids).astype(np.int32)
+
+
+def proxy_half_sizes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
+    """(n, 3) half sizes of the local bounding boxes of curved geoms, padded."""
+    s = model.geom_size[geoms]
+    t = model.geom_type[geoms]
+    r = s[:, 0]
+    half = np.where(
+        (t == _G.mjGEOM_SPHERE)[:, None],
+        r[:, None].repeat(3, 1),
+        np.stack([r, r, s[:, 1] + np.where(t == _G.mjGEOM_CAPSULE, r, 0.0)], axis=1),
+    )
+    half = np.where((t == _G.mjGEOM_ELLIPSOID)[:, None], s, half)
+    return half * (1.0 + _PROXY_PAD) + _PROXY_PAD
+
+
+def _scene(tris: np.ndarray) -> rtcore_scene.EmbreeScene | None:
+    if len(tris) == 0:
+        return None
+    scene = rtcore_scene.EmbreeScene()
+    mesh_construction.TriangleMesh(scene, np.ascontiguousarray(tris, dtype=np.float32))
+    return scene
+
+
+def _first_hit(
+    scene: rtcore_scene.EmbreeScene, o: np.ndarray, d: np.ndarray, tfar: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(prim id or -1, float32 distance) of the first triangle along each ray."""
+    out = scene.run(
+        np.ascontiguousarray(o, dtype=np.float32),
+        np.ascontiguousarray(d, dtype=np.float32),
+        dists=np.ascontiguousarray(tfar, dtype=np.float32),
+        output=1,
+    )
+    return out["primID"], out["tfar"]
+
+
+# -- MuJoCo's ray-primitive intersections, vectorised (engine_ray.c) -------------------
+def _ray_quad(a, b, c):
+    """Smallest non-negative root of ``a x^2 + 2 b x + c`` (-1 if none), as ``ray_quad``;
+    also both roots."""
+    det = b * b - a * c
+    ok = det >= _MINVAL
+    sq = np.sqrt(np.where(ok, det, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x0 = np.where(ok, (-b - sq) / a, -1.0)
+        x1 = np.where(ok, (-b + sq) / a, -1.0)
+    return np.where(x0 >= 0, x0, np.where(x1 >= 0, x1, -1.0)), x0, x1
+
+
+def _local(pos, mat, pnt, vec):
+    R = mat.reshape(-1, 3, 3)
+    lp = np.einsum("nji,nj->ni", R, pnt - pos)
+    lv = np.einsum("nji,nj->ni", R, vec)
+    return lp, lv, R
+
+
+def _sphere(pos, r2, pnt, vec):
+    dif = pnt - pos
+    a = np.einsum("ij,ij->i", vec, vec)
+    b = np.einsum("ij,ij->i", vec, dif)
+    c = np.einsum("ij,ij->i", dif, dif) - r2
+    return _ray_quad(a, b, c)[0]
+
+
+def ray_curved(
+    gtype: np.ndarray,
+    pos: np.ndarray,
+    mat: np.ndarray,
+    size: np.ndarray,
+    pnt: np.ndarray,
+    vec: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (-1: miss) and world normal of n rays against n curved geoms.
+
+    Args:
+        gtype: (n,) geom types (sphere, capsule, cylinder, ellipsoid).
+        pos, mat, size: (n, 3), (n, 9), (n, 3) the geoms' world poses and sizes.
+        pnt, vec: (n, 3) ray origins and unit directions in the world frame.
+    """
+    n = len(gtype)
+    x = np.full(n, -1.0)
+    nrm_l = np.zeros((n, 3))
+    lp, lv, R = _local(pos, mat, pnt, vec)
+    r = size[:, 0]
+    h = size[:, 1]
+    sph = gtype == _G.mjGEOM_SPHERE
+    if sph.any():
+        xs = _sphere(pos[sph], r[sph] ** 2, pnt[sph], vec[sph])
+        x[sph] = xs
+        nrm_l[sph] = lp[sph] + xs[:, None] * lv[sph]  # local frame: rotated back below
+    for kind in (_G.mjGEOM_CYLINDER, _G.mjGEOM_CAPSULE):
+        k = gtype == kind
+        if k.any():
+            x[k], nrm_l[k] = _round(kind, lp[k], lv[k], r[k], h[k], pos[k], pnt[k], vec[k])
+    ell = gtype == _G.mjGEOM_ELLIPSOID
+    if ell.any():
+        s = 1.0 / size[ell] ** 2
+        p, v = lp[ell], lv[ell]
+        xe = _ray_quad((s * v * v).sum(1), (s * v * p).sum(1), (s * p * p).sum(1) - 1.0)[0]
+        x[ell] = xe
+        nrm_l[ell] = s * (p + xe[:, None] * v)
+    nrm_l /= np.maximum(np.linalg.norm(nrm_l, axis=1, keepdims=True), _MINVAL)
+    nrm = np.einsum("nij,nj->ni", R, nrm_l)
+    nrm[x < 0] = 0.0
+    return x, nrm
+
+
+def _round(kind, lp, lv, r, h, pos, pnt, vec):
+    """``ray_cylinder`` / ``ray_capsule`` in the local frame: distance, local normal."""
+    n = len(r)
+    cyl = kind == _G.mjGEOM_CYLINDER
+    bound = r * r + h * h if cyl else (r + h) ** 2
+    inside = _sphere(pos, bound, pnt, vec) >= 0
+    x = np.full(n, -1.0)
+    typ = np.zeros(n)
+    if cyl:
+        ok = np.abs(lv[:, 2]) > _MINVAL
+        for side in (-1.0, 1.0):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sol = (side * h - lp[:, 2]) / lv[:, 2]
+            p0 = lp[:, 0] + sol * lv[:, 0]
+            p1 = lp[:, 1] + sol * lv[:, 1]
+            take = ok & (sol >= 0) & (p0 * p0 + p1 * p1 <= r * r) & ((x < 0) | (sol < x))
+            x = np.where(take, sol, x)
+            typ = np.where(take, side, typ)
+    a = lv[:, 0] ** 2 + lv[:, 1] ** 2
+    b = lv[:, 0] * lp[:, 0] + lv[:, 1] * lp[:, 1]
+    c = lp[:, 0] ** 2 + lp[:, 1] ** 2 - r * r
+    sol = _ray_quad(a, b, c)[0]
+    take = (sol >= 0) & (np.abs(lp[:, 2] + sol * lv[:, 2]) <= h) & ((x < 0) | (sol < x))
+    x = np.where(take, sol, x)
+    typ = np.where(take, 0.0, typ)
+    if not cyl:
+        a3 = (lv * lv).sum(1)
+        for side in (1.0, -1.0):
+            ld = lp.copy()
+            ld[:, 2] -= side * h
+            _, x0, x1 = _ray_quad(a3, (lv * ld).sum(1), (ld * ld).sum(1) - r * r)
+            for xx in (x0, x1):
+                z = lp[:, 2] + xx * lv[:, 2]
+                half = z >= h if side > 0 else z <= -h
+                take = (xx >= 0) & half & ((x < 0) | (xx < x))
+                x = np.where(take, xx, x)
+                typ = np.where(take, side, typ)
+    x = np.where(inside, x, -1.0)
+    s = lp + x[:, None] * lv
+    if cyl:
+        nrm = np.where((typ == 0)[:, None], s * [1.0, 1.0, 0.0], [0.0, 0.0, 1.0] * typ[:, None])
+    else:
+        nrm = s - np.stack([np.zeros(n), np.zeros(n), h * typ], axis=1)
+        nrm[typ == 0, 2] = 0.0
+    return x, nrm
+
+
+def ray_box(
+    pos: np.ndarray, mat: np.ndarray, size: np.ndarray, pnt: np.ndarray, vec: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``ray_box`` of n rays against n boxes, operation for operation (so that ties
+    between coplanar faces of two boxes break as in ``mj_multiRay``): distance (-1:
+    miss) and world normal."""
+    dif = pnt - pos
+    m = mat
+    lp = np.stack([m[:, k] * dif[:, 0] + m[:, 3 + k] * dif[:, 1] + m[:, 6 + k] * dif[:, 2]
+                   for k in range(3)], axis=1)  # fmt: skip
+    lv = np.stack([m[:, k] * vec[:, 0] + m[:, 3 + k] * vec[:, 1] + m[:, 6 + k] * vec[:, 2]
+                   for k in range(3)], axis=1)  # fmt: skip
+    n = len(pos)
+    x = np.full(n, -1.0)
+    axis = np.zeros(n, np.int64)
+    face_side = np.zeros(n)
+    faces = ((1, 2), (0, 2), (0, 1))
+    for i in range(3):
+        ok = np.abs(lv[:, i]) > _MINVAL
+        a, b = faces[i]
+        for side in (-1.0, 1.0):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sol = (side * size[:, i] - lp[:, i]) / lv[:, i]
+            p0 = lp[:, a] + sol * lv[:, a]
+            p1 = lp[:, b] + sol * lv[:, b]
+            take = ok & (sol >= 0) & (np.abs(p0) <= size[:, a]) & (np.abs(p1) <= size[:, b])
+            take &= (x < 0) | (sol < x)
+            x = np.where(take, sol, x)
+            axis = np.where(take, i, axis)
+            face_side = np.where(take, side, face_side)
+    ssz = (size * size).sum(1)
+    x = np.where(_sphere(pos, ssz, pnt, vec) >= 0, x, -1.0)
+    nrm = mat.reshape(-1, 3, 3)[np.arange(n), :, axis] * face_side[:, None]
+    nrm[x < 0] = 0.0
+    return x, nrm
+
+
+def coplanar_partners(
+    model: mujoco.MjModel, data: mujoco.MjData, boxes: np.ndarray
+) -> dict[tuple[int, int], list[int]]:
+    """Box faces that lie in the plane of a face of another box near them: a ray can
+    hit both at the same distance, and ``mj_multiRay`` then reports the lower geom id.
+
+    Returns:
+        ``(geom, face)`` -> the other boxes, with ``face`` = 2 * axis + (side > 0) in the
+        order of :data:`_BOX_TRIS` (two triangles a face).
+    """
+    out: dict[tuple[int, int], list[int]] = {}
+    if len(boxes) < 2:
+        return out
+    pos, mat = data.geom_xpos[boxes], data.geom_xmat[boxes].reshape(-1, 3, 3)
+    size = model.geom_size[boxes]
+    rb = np.linalg.norm(size, axis=1)
+    near = np.linalg.norm(pos[:, None] - pos[None], axis=2) <= rb[:, None] + rb[None] + 1e-6
+    sides = np.array([-1.0, 1.0])
+    for i, j in zip(*np.nonzero(np.triu(near, 1)), strict=True):
+        ni, nj = mat[i].T, mat[j].T  # rows: the local axes (face normals) in the world
+        for a in range(3):
+            for b in range(3):
+                c = ni[a] @ nj[b]
+                if abs(abs(c) - 1.0) > 1e-9:
+                    continue
+                oi = ni[a] @ pos[i] + sides * size[i, a]
+                oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
+                for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
+                    out.setdefault((int(boxes[i]), 2 * a + int(si)), []).append(int(boxes[j]))
+                    out.setdefault((int(boxes[j]), 2 * b + int(sj)), []).append(int(boxes[i]))
+    return {k: sorted(set(v)) for k, v in out.items()}
+
+
+def ray_triangles(
+    tris: np.ndarray, pnt: np.ndarray, vec: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distance along each ray to the plane of its triangle (float64) and the unit
+    normal, as the last step of ``ray_triangle``; -1 where parallel."""
+    v0, v1, v2 = tris[:, 0], tris[:, 1], tris[:, 2]
+    nrm = np.cross(v0 - v2, v1 - v2)
+    denom = np.einsum("ij,ij->i", vec, nrm)
+    ok = np.abs(denom) >= _MINVAL
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(ok, -np.einsum("ij,ij->i", pnt - v2, nrm) / denom, -1.0)
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), _MINVAL)
+    return x, nrm
+
+
+# -- scenes ---------------------------------------------------------------------------
+@dataclass
+class _GeomSet:
+    """Some geoms at one pose: flat triangles and curved proxies, each in a BVH."""
+
+    tris: np.ndarray  # (T, 3, 3) float64 world
+    tri_geom: np.ndarray  # (T,) geom id
+    tri_plane: np.ndarray  # (T,) bool: the triangle is a plane's (front face only)
+    tri_n: np.ndarray  # (T, 3) unit normal
+    tri_c: np.ndarray  # (T,) plane offset n . v
+    tri_tie: np.ndarray  # (T,) bool: a box face another box shares (ties by geom id)
+    flat: rtcore_scene.EmbreeScene | None
+    curved: np.ndarray  # (C,) curved geom ids
+    curved_pose: tuple[np.ndarray, np.ndarray]  # (C, 3), (C, 9) at build time
+    proxy: rtcore_scene.EmbreeScene | None
+    xpos: np.ndarray  # (ngeom, 3) geom poses at build time
+    xmat: np.ndarray  # (ngeom, 9)
+    partners: np.ndarray  # (T, K) boxes sharing a triangle's face plane, -1 padded
+
+    @classmethod
+    def build(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> _GeomSet:
+        tris, tri_geom = triangulate(model, data, geoms)
+        curved = geoms[np.isin(model.geom_type[geoms], CURVED_TYPES)]
+        pos, mat = data.geom_xpos[curved].copy(), data.geom_xmat[curved].copy()
+        proxies = _box_tris(proxy_half_sizes(model, curved), pos, mat)
+        boxes = geoms[model.geom_type[geoms] == _G.mjGEOM_BOX]
+        pairs = coplanar_partners(model, data, boxes)
+        k = max((len(v) for v in pairs.values()), default=0)
+        partners = np.full((len(tris), k), -1, np.int64)  # per triangle
+        if pairs:
+            first = {}  # box -> index of its first triangle
+            for t in np.flatnonzero(np.r_[True, tri_geom[1:] != tri_geom[:-1]]):
+                first.setdefault(int(tri_geom[t]), int(t))
+            for (g, face), v in pairs.items():
+                t = first[g] + 2 * face
+                partners[t : t + 2, : len(v)] = v
+        nrm = np.cross(tris[:, 0] - tris[:, 2], tris[:, 1] - tris[:, 2])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), _MINVAL)
+        return cls(
+            tris=tris,
+            tri_geom=tri_geom,
+            tri_plane=model.geom_type[tri_geom] == _G.mjGEOM_PLANE,
+            tri_n=nrm,
+            tri_c=np.einsum("ij,ij->i", nrm, tris[:, 2]),
+            tri_tie=(partners >= 0).any(axis=1),
+            flat=_scene(tris),
+            curved=curved,
+            curved_pose=(pos, mat),
+            proxy=_scene(proxies),
+            xpos=data.geom_xpos.copy(),
+            xmat=data.geom_xmat.copy(),
+            partners=partners,
+        )
+
+    def cast(
+        self,
+        model: mujoco.MjModel,
+        o: np.ndarray,
+        d: np.ndarray,
+        dist: np.ndarray,
+        geom: np.ndarray,
+        normal: np.ndarray,
+        o32: np.ndarray | None = None,
+        d32: np.ndarray | None = None,
+    ) -> None:
+        """Updates the nearest hits (``dist`` -1 for none yet, ``geom``, ``normal``) of
+        rays from origins ``o`` (n, 3) along unit ``d`` (n, 3) with this set's geoms
+        (``o32``, ``d32``: the same as float32, if the caller has them)."""
+        if self.flat is not None:
+            if o32 is None or d32 is None:
+                o32, d32 = o.astype(np.float32), d.astype(np.float32)
+            self._cast_flat(model, o, d, dist, geom, normal, o32, d32)
+        if self.proxy is not None:
+            self._cast_curved(model, o, d, dist, geom, normal)
+
+    def _cast_flat(self, model, o, d, dist, geom, normal, o32, d32) -> None:
+        tfar = np.where(dist >= 0, dist + 1e-3, 1e30).astype(np.float32)
+        prim = self.flat.run(o32, d32, dists=tfar)  # the hit triangle only
+        i = np.flatnonzero(prim >= 0)
+        if not len(i):
+            return
+        p = prim[i]
+        oi, di = o[i], d[i]
+        n = self.tri_n[p]
+        denom = np.einsum("ij,ij->i", di, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = (self.tri_c[p] - np.einsum("ij,ij->i", oi, n)) / denom
+        x[np.abs(denom) < _MINVAL] = -1.0
+        g = self.tri_geom[p].astype(np.int64)
+        front = ~self.tri_plane[p] | (denom < -_MINVAL)
+        box = np.flatnonzero(self.tri_tie[p])
+        if len(box):
+            x[box], n[box] = self._box(model, g[box], oi[box], di[box])
+            for cand in self.partners[p[box]].T:  # boxes sharing the hit face's plane
+                j = np.flatnonzero(cand >= 0)
+                if not len(j):
+                    continue
+                xc, nc = self._box(model, cand[j], oi[box[j]], di[box[j]])
+                jb, xb = box[j], x[box[j]]
+                win = (xc >= 0) & ((xb < 0) | (xc < xb) | ((xc == xb) & (cand[j] < g[jb])))
+                jb = jb[win]
+                x[jb], n[jb], g[jb] = xc[win], nc[win], cand[j][win]
+        better = (x >= 0) & front & ((dist[i] < 0) | (x < dist[i]))
+        i = i[better]
+        dist[i], geom[i], normal[i] = x[better], g[better], n[better]
+
+    def _box(self, model, g, o, d):
+        return ray_box(self.xpos[g], self.xmat[g], model.geom_size[g], o, d)
+
+    def _cast_curved(self, model, o, d, dist, geom, normal) -> None:
+        live = np.arange(len(o))
+        t0 = np.zeros(len(o))
+        pos, mat = self.curved_pose
+        for _ in range(_MAX_PROXY_STEPS):
+            if not len(live):
+                return
+            best = dist[live]
+            tfar = np.where(best >= 0, best - t0[live] + 1e-3, 1e30)
+            prim, t = _first_hit(self.proxy, o[live] + t0[live, None] * d[live], d[live], tfar)
+            hit = prim >= 0
+            live, prim, t = live[hit], prim[hit], t[hit].astype(np.float64)
+            c = prim // 12
+            g = self.curved[c]
+            x, n = ray_curved(
+                model.geom_type[g], pos[c], mat[c], model.geom_size[g], o[live], d[live]
+            )
+            better = (x >= 0) & ((dist[live] < 0) | (x < dist[live]))
+            j = live[better]
+            dist[j], geom[j], normal[j] = x[better], g[better], n[better]
+            t0[live] += t + _STEP_M
+            b = dist[live]
+            live = live[(b < 0) | (t0[live] < b)]
+
+
+class EmbreeCaster:
+    """Casts rays like ``mj_multiRay(m, d, ..., geomgroup, 1, bodyexclude, ...)``.
+
+    Args:
+        model, data: the world; static geoms are taken at ``data``'s poses now.
+        geomgroup: (6,) the group filter.
+        bodyexclude: a body whose geoms are never hit (the ego chassis).
+
+    :meth:`cast` casts at once. A scan cast slice by slice uses :meth:`record` per slice
+    and :meth:`flush` at its end: the static geoms do not change, so every recorded ray
+    is cast against them in one batch at the end; the moving geoms are cast per run of
+    slices during which none of them moved, at their pose then.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        geomgroup: np.ndarray,
+        bodyexclude: int,
+    ) -> None:
+        self._model, self._data = model, data
+        geoms = visible_geoms(model, geomgroup, bodyexclude)
+        static = model.body_weldid[model.geom_bodyid[geoms]] == 0
+        self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
+        self._static = _GeomSet.build(model, data, self.static_geoms)
+        self._moving: _GeomSet | None = None
+        self._moving_pose = np.zeros((0, 12))
+        #: how many times the moving geoms' scene has been built
+        self.rebuilds = 0
+        self._pending = (0, 0)  # rays a:b recorded since the moving set was last cast
+        self._bufs32: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _moving_pose_now(self) -> np.ndarray:
+        g, d = self.moving_geoms, self._data
+        return np.concatenate([d.geom_xpos[g], d.geom_xmat[g]], axis=1)
+
+    def _moving_set(self) -> _GeomSet | None:
+        """The moving geoms' scene at their pose now (rebuilt if one has moved)."""
+        if not len(self.moving_geoms):
+            return None
+        pose = self._moving_pose_now()
+        if self._moving is None or not np.array_equal(pose, self._moving_pose):
+            self._moving = _GeomSet.build(self._model, self._data, self.moving_geoms)
+            self._moving_pose = pose
+            self.rebuilds += 1
+        return self._moving
+
+    def cast(
+        self,
+        pnt: np.ndarray,
+        vec: np.ndarray,
+        geomid: np.ndarray,
+        dist: np.ndarray,
+        normal: np.ndarray,
+        cutoff: float,
+    ) -> None:
+        """Fills ``geomid`` (n,), ``dist`` (n,) and ``normal`` (n, 3) as ``mj_multiRay``
+        does (-1 and 0 for no hit within ``cutoff``) for rays from ``pnt`` (3,) or
+        (n, 3) along the unit directions ``vec`` (n, 3), all in the world frame."""
+        n = len(vec)
+        o = np.broadcast_to(np.asarray(pnt, np.float64), (n, 3))
+        dist[:] = -1.0
+        geomid[:] = -1
+        normal[:] = 0.0
+        moving = self._moving_set()
+        if moving is not None:
+            moving.cast(self._model, o, vec, dist, geomid, normal)
+        self._static.cast(self._model, o, vec, dist, geomid, normal)
+        far = dist > cutoff
+        dist[far], geomid[far], normal[far] = -1.0, -1, 0.0
+
+    # -- deferred, slice by slice ----------------------------------------------------
+    def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
+        """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
+        directions (n, 3), geomid, dist, normal) were fired now. If a moving geom has
+        moved since the rays recorded before, those are cast against the moving geoms
+        at their old pose first."""
+        if len(self.moving_geoms):
+            pose = self._moving_pose_now()
+            if self._moving is None or not np.array_equal(pose, self._moving_pose):
+                pa, pb = self._pending
+                if pb > pa:
+                    self._cast_moving(pa, pb, bufs)
+                self._pending = (a, a)
+                self._moving_set()
+        pa, pb = self._pending
+        self._pending = (a if pb == pa else pa, b)
+        o, d, gid, dist, nrm = bufs
+        dist[a:b], gid[a:b], nrm[a:b] = -1.0, -1, 0.0
+        if self._bufs32 is None or len(self._bufs32[0]) != len(o):
+            self._bufs32 = (np.zeros((len(o), 3), np.float32), np.zeros((len(o), 3), np.float32))
+        self._bufs32[0][a:b] = o[a:b]
+        self._bufs32[1][a:b] = d[a:b]
+
+    def _f32(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
+        o, d = self._bufs32
+        return o[a:b], d[a:b]
+
+    def _cast_moving(self, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
+        moving = self._moving
+        if moving is not None:
+            o, d, gid, dist, nrm = bufs
+            moving.cast(
+                self._model, o[a:b], d[a:b], dist[a:b], gid[a:b], nrm[a:b], *self._f32(a, b)
+            )
+
+    def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float) -> None:
+        """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast,
+        then the static geoms for all; ``mj_multiRay``'s outputs in ``bufs``."""
+        pa, pb = self._pending
+        if pb > pa:
+            self._cast_moving(pa, pb, bufs)
+        self._pending = (0, 0)
+        o, d, gid, dist, nrm = bufs
+        o32, d32 = self._f32(0, n)
+        self._static.cast(self._model, o[:n], d[:n], dist[:n], gid[:n], nrm[:n], o32, d32)
+        far = dist[:n] > cutoff
+        dist[:n][far], gid[:n][far], nrm[:n][far] = -1.0, -1, 0.0

@@ -1,0 +1,122 @@
+"""The Embree LiDAR backend returns the scans the ``mj_multiRay`` backend returns."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from conesim.rng import component_rng
+from conesim.scenario import build_layout, load_scenario
+from sim.sensors.lidar import LidarConfig, Vlp16
+from sim.sensors.lidar_embree import EmbreeCaster, ray_box, ray_curved
+from sim.world import WORLD_GEOMGROUP, World, build_world
+
+
+def _scenario_world(name: str) -> World:
+    sc, path = load_scenario(name)
+    layout = build_layout(sc, path, component_rng(sc.seed, "course"))
+    return build_world(layout.cones, layout.props, sc.lighting)
+
+
+def _pair(world: World, **cfg) -> tuple[Vlp16, Vlp16]:
+    return tuple(  # type: ignore[return-value]
+        Vlp16(world, LidarConfig(backend=b, **cfg), np.random.default_rng(5))
+        for b in ("embree", "mujoco")
+    )
+
+
+def _assert_same_scan(a: Vlp16, ca, b: Vlp16, cb) -> None:
+    # same hits (so the same random draws), the same labels, distance within 1 mm
+    la, lb = a.last_labels, b.last_labels
+    np.testing.assert_array_equal(la.geom_id, lb.geom_id)
+    np.testing.assert_array_equal(la.cone_index, lb.cone_index)
+    np.testing.assert_array_equal(la.prop_index, lb.prop_index)
+    np.testing.assert_array_equal(ca.ring, cb.ring)
+    np.testing.assert_array_equal(ca.t_s, cb.t_s)
+    np.testing.assert_allclose(ca.xyz_m, cb.xyz_m, atol=1e-3, rtol=0)
+    np.testing.assert_array_equal(ca.intensity, cb.intensity)
+
+
+@pytest.mark.parametrize("yaw_rad", [0.0, 0.7, 2.0])
+def test_busy_street_scans_equal(yaw_rad: float) -> None:
+    world = _scenario_world("busy_street")
+    q = world.data.qpos
+    q[3:7] = [np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2)]
+    mujoco.mj_forward(world.model, world.data)
+    a, b = _pair(world)
+    ca, cb = a.scan_now(), b.scan_now()
+    assert len(ca.xyz_m) > 15000
+    _assert_same_scan(a, ca, b, cb)
+    # noiseless ranges agree far inside the 1 mm (float64 hits: ~1e-14 m)
+    a, b = _pair(world, dropout=False, range_noise_std_m=0.0, intensity_noise_std=0.0)
+    ca, cb = a.scan_now(), b.scan_now()
+    np.testing.assert_array_equal(a.last_labels.geom_id, b.last_labels.geom_id)
+    ra, rb = np.linalg.norm(ca.xyz_m, axis=1), np.linalg.norm(cb.xyz_m, axis=1)
+    np.testing.assert_allclose(ra, rb, atol=1e-5, rtol=0)
+
+
+def test_scans_equal_while_a_cone_is_knocked_over() -> None:
+    # A cone 6 m ahead is kicked sideways and up: it tumbles (awake) while both LiDARs
+    # scan it tick by tick; the moving geoms' scene is rebuilt while it moves.
+    world = _scenario_world("slalom_10")
+    m, d = world.model, world.data
+    a, b = _pair(world)
+    dist = np.linalg.norm(world.cone_positions_xyz_m()[:, :2], axis=1)
+    cone = int(np.argmin(dist))
+    jnt = m.body_jntadr[world.cone_body_ids[cone]]
+    vadr = m.jnt_dofadr[jnt]
+    d.qvel[vadr : vadr + 6] = [0.0, 2.5, 1.5, 6.0, 0.0, 0.0]
+    scans = 0
+    for _ in range(3 * a.ticks_per_scan):
+        mujoco.mj_step(m, d)
+        ca, cb = a.on_tick(), b.on_tick()
+        assert (ca is None) == (cb is None)
+        if ca is not None:
+            scans += 1
+            _assert_same_scan(a, ca, b, cb)
+            assert (a.last_labels.cone_index == cone).sum() > 0
+    assert scans == 3
+    assert world.cone_tilt_rad()[cone] > 0.3  # it did fall over
+    assert a._caster.rebuilds > 10  # noqa: SLF001
+
+
+def test_geom_filter_and_ego_exclusion() -> None:
+    world = _scenario_world("slalom_10")
+    c = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id)
+    seen = np.concatenate([c.static_geoms, c.moving_geoms])
+    assert (world.model.geom_group[seen] == 0).all()
+    assert not np.isin(world.model.geom_bodyid[seen], world.ego_body_ids).any()
+    assert set(c.moving_geoms) == set(np.flatnonzero(world.geom_cone_index >= 0))
+
+
+def test_primitives_match_mj_ray_geom() -> None:
+    # Every curved type and a rotated box, against mujoco.mju_rayGeom, many rays.
+    rng = np.random.default_rng(0)
+    G = mujoco.mjtGeom
+    n = 400
+    for gtype in (G.mjGEOM_SPHERE, G.mjGEOM_CAPSULE, G.mjGEOM_CYLINDER, G.mjGEOM_ELLIPSOID,
+                  G.mjGEOM_BOX):  # fmt: skip
+        size = rng.uniform(0.2, 1.0, (n, 3))
+        pos = rng.uniform(-1.0, 1.0, (n, 3))
+        quat = rng.normal(size=(n, 4))
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        mat = np.zeros((n, 9))
+        for i in range(n):
+            mujoco.mju_quat2Mat(mat[i], quat[i])
+        pnt = rng.uniform(-4.0, 4.0, (n, 3)) * 2
+        vec = pos + rng.normal(scale=0.6, size=(n, 3)) - pnt
+        vec /= np.linalg.norm(vec, axis=1, keepdims=True)
+        want = np.array(
+            [
+                mujoco.mju_rayGeom(pos[i], mat[i], size[i], pnt[i], vec[i], gtype, None)
+                for i in range(n)
+            ]  # fmt: skip
+        )
+        if gtype == G.mjGEOM_BOX:
+            got, _ = ray_box(pos, mat, size, pnt, vec)
+        else:
+            got, _ = ray_curved(np.full(n, int(gtype)), pos, mat, size, pnt, vec)
+        assert ((want >= 0) == (got >= 0)).all(), gtype
+        assert 0.2 * n < (want >= 0).sum() < n
+        np.testing.assert_allclose(got[want >= 0], want[want >= 0], rtol=0, atol=1e-9)
