@@ -152,10 +152,16 @@ def intensity_model(
     """
     retro = reflectivity > 100.0
     fall = 1.0 / (1.0 + (range_m / range_falloff_m) ** 2)
-    diffuse_i = reflectivity * cos_incidence * fall + noise
-    retro_i = 101.0 + (reflectivity - 101.0) * np.power(cos_incidence, 0.3) * fall + noise
-    out = np.where(retro, np.clip(retro_i, 101.0, 255.0), np.clip(diffuse_i, 0.0, 100.0))
-    return np.rint(out).astype(np.uint8)
+    # Each branch only where it applies (retroreflective hits are few; the power is dear).
+    out = reflectivity * cos_incidence
+    out *= fall
+    out += noise
+    np.clip(out, 0.0, 100.0, out=out)
+    r = np.flatnonzero(retro)
+    if len(r):
+        retro_i = 101.0 + (reflectivity[r] - 101.0) * np.power(cos_incidence[r], 0.3) * fall[r]
+        out[r] = np.clip(retro_i + noise[r], 101.0, 255.0)
+    return np.rint(out, out=out).astype(np.uint8)
 
 
 def detection_probability(
@@ -215,12 +221,15 @@ class Vlp16:
         #: 4x4 mounting transform, ``lidar`` in ``base``
         self.T_base_from_lidar = T
         self.last_labels = PointLabels(*(np.zeros(0, np.int32) for _ in range(3)))
+        refl = world.geom_reflectivity
+        self._dropout_k_refl = _DROPOUT_K * np.where(refl > 100.0, 10.0 * refl, refl)
         self._caster = None
         if config.backend == "embree":
             from sim.sensors.lidar_embree import EmbreeCaster
 
             self._caster = EmbreeCaster(m, world.data, WORLD_GEOMGROUP, chassis)
             self._origin = np.zeros((self.n_rays, 3))
+            self._rots: list[tuple[int, int, np.ndarray]] = []
             self._bufs = (self._origin, self._dirs_world, self._geomid, self._dist, self._normal)
 
     # -- pose ---------------------------------------------------------------------------
@@ -235,11 +244,14 @@ class Vlp16:
         """Casts rays ``a:b`` from the current sensor pose into the scan buffers."""
         w = self._world
         pos, R = self.pose_world()
-        np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])
         if self._caster is not None:  # cast against the static geoms at the scan's end
             self._origin[a:b] = pos
-            self._caster.record(a, b, self._bufs)
+            if a == 0:
+                self._rots.clear()
+            self._rots.append((a, b, R.copy()))  # world directions when they are needed
+            self._caster.record(a, b, self._bufs, self._fill_dirs)
             return
+        np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])
         mujoco.mj_multiRay(
             w.model,
             w.data,
@@ -254,6 +266,23 @@ class Vlp16:
             b - a,
             self.config.range_max_m,
         )
+
+    def _fill_dirs(self, a: int, b: int) -> None:
+        """World directions of the recorded rays ``a:b`` from their slices' rotations
+        (one stacked matmul: the same numbers as slice by slice)."""
+        runs = [(ra, rb, R) for ra, rb, R in self._rots if ra >= a and rb <= b]
+        if not runs:
+            return
+        sizes = {rb - ra for ra, rb, _ in runs}
+        lo, hi = runs[0][0], runs[-1][1]
+        if len(sizes) == 1 and hi - lo == len(runs) * sizes.pop():
+            k = len(runs)
+            rots = np.stack([R.T for _, _, R in runs])
+            d = np.matmul(self._dirs_lidar[lo:hi].reshape(k, -1, 3), rots)
+            self._dirs_world[lo:hi] = d.reshape(-1, 3)
+            return
+        for ra, rb, R in runs:
+            np.matmul(self._dirs_lidar[ra:rb], R.T, out=self._dirs_world[ra:rb])
 
     # -- the sensor ---------------------------------------------------------------------
     def on_tick(self) -> PointCloud | None:
@@ -285,23 +314,30 @@ class Vlp16:
     def _finish(self, t_s: np.ndarray, stamp_s: float) -> PointCloud:
         """Turns the scan buffers into a cloud: noise, intensity, dropout, labels."""
         if self._caster is not None:
-            self._caster.flush(self.n_rays, self._bufs, self.config.range_max_m)
+            self._caster.flush(self.n_rays, self._bufs, self.config.range_max_m, self._fill_dirs)
         cfg, w, rng = self.config, self._world, self._rng
-        gid = self._geomid
-        hit = (gid >= 0) & (self._dist >= cfg.range_min_m) & (self._dist <= cfg.range_max_m)
+        dist = self._dist
+        hit = self._geomid >= 0
+        hit &= dist >= cfg.range_min_m
+        hit &= dist <= cfg.range_max_m
         idx = np.flatnonzero(hit)
-        g = gid[idx]
-        rng_m = self._dist[idx]
-        refl = w.geom_reflectivity[g]
-        cos_inc = np.abs(np.einsum("ij,ij->i", self._normal[idx], self._dirs_world[idx]))
-        n = len(idx)
+        rng_m = dist[idx]
+        cos_inc = np.einsum("ij,ij->i", self._normal[idx], self._dirs_world[idx])
+        np.abs(cos_inc, out=cos_inc)
         if cfg.dropout:
-            keep = rng.random(n) < detection_probability(refl, cos_inc, rng_m)
-            idx, g, rng_m = idx[keep], g[keep], rng_m[keep]
-            refl, cos_inc = refl[keep], cos_inc[keep]
-            n = len(idx)
+            g = self._geomid[idx]
+            # detection_probability with its per-geom factor gathered (the same numbers)
+            snr = self._dropout_k_refl[g] * cos_inc
+            snr /= np.maximum(rng_m, 0.1) ** 2
+            np.negative(snr, out=snr)
+            p = -np.expm1(snr)
+            k = np.flatnonzero(rng.random(len(idx)) < p)
+            idx, rng_m, cos_inc = idx[k], rng_m[k], cos_inc[k]
+        g = self._geomid[idx]
+        n = len(idx)
         rng_m = rng_m + cfg.range_noise_std_m * rng.standard_normal(n)
         noise = cfg.intensity_noise_std * rng.standard_normal(n)
+        refl = w.geom_reflectivity[g]
         intensity = intensity_model(refl, cos_inc, rng_m, cfg.range_falloff_m, noise)
         xyz = (self._dirs_lidar[idx] * rng_m[:, None]).astype(np.float32)
         self.last_labels = PointLabels(

@@ -425,12 +425,12 @@ class _GeomSet:
         """Updates the nearest hits (``dist`` -1 for none yet, ``geom``, ``normal``) of
         rays from origins ``o`` (n, 3) along unit ``d`` (n, 3) with this set's geoms
         (``o32``, ``d32``: the same as float32, if the caller has them)."""
+        if o32 is None or d32 is None:
+            o32, d32 = o.astype(np.float32), d.astype(np.float32)
         if self.flat is not None:
-            if o32 is None or d32 is None:
-                o32, d32 = o.astype(np.float32), d.astype(np.float32)
             self._cast_flat(model, o, d, dist, geom, normal, o32, d32)
         if self.proxy is not None:
-            self._cast_curved(model, o, d, dist, geom, normal)
+            self._cast_curved(model, o, d, dist, geom, normal, o32, d32)
 
     def _cast_flat(self, model, o, d, dist, geom, normal, o32, d32) -> None:
         tfar = np.where(dist >= 0, dist + 1e-3, 1e30).astype(np.float32)
@@ -466,16 +466,19 @@ class _GeomSet:
     def _box(self, model, g, o, d):
         return ray_box(self.xpos[g], self.xmat[g], model.geom_size[g], o, d)
 
-    def _cast_curved(self, model, o, d, dist, geom, normal) -> None:
+    def _cast_curved(self, model, o, d, dist, geom, normal, o32, d32) -> None:
         live = np.arange(len(o))
         t0 = np.zeros(len(o))
         pos, mat = self.curved_pose
-        for _ in range(_MAX_PROXY_STEPS):
+        for step in range(_MAX_PROXY_STEPS):
             if not len(live):
                 return
             best = dist[live]
             tfar = np.where(best >= 0, best - t0[live] + 1e-3, 1e30)
-            prim, t = _first_hit(self.proxy, o[live] + t0[live, None] * d[live], d[live], tfar)
+            if step == 0:
+                prim, t = _first_hit(self.proxy, o32, d32, tfar)
+            else:
+                prim, t = _first_hit(self.proxy, o[live] + t0[live, None] * d[live], d[live], tfar)
             hit = prim >= 0
             live, prim, t = live[hit], prim[hit], t[hit].astype(np.float64)
             c = prim // 12
@@ -518,15 +521,16 @@ class EmbreeCaster:
         self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
         self._static = _GeomSet.build(model, data, self.static_geoms)
         self._moving: _GeomSet | None = None
-        self._moving_pose = np.zeros((0, 12))
+        self._moving_bodies = np.unique(model.geom_bodyid[self.moving_geoms])
+        self._moving_pose = np.zeros((0, 7))
         #: how many times the moving geoms' scene has been built
         self.rebuilds = 0
         self._pending = (0, 0)  # rays a:b recorded since the moving set was last cast
-        self._bufs32: tuple[np.ndarray, np.ndarray] | None = None
 
     def _moving_pose_now(self) -> np.ndarray:
-        g, d = self.moving_geoms, self._data
-        return np.concatenate([d.geom_xpos[g], d.geom_xmat[g]], axis=1)
+        """The moving geoms' bodies' poses (their geoms' poses follow from them)."""
+        b, d = self._moving_bodies, self._data
+        return np.concatenate([d.xpos[b], d.xquat[b]], axis=1)
 
     def _moving_set(self) -> _GeomSet | None:
         """The moving geoms' scene at their pose now (rebuilt if one has moved)."""
@@ -564,49 +568,50 @@ class EmbreeCaster:
         dist[far], geomid[far], normal[far] = -1.0, -1, 0.0
 
     # -- deferred, slice by slice ----------------------------------------------------
-    def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
+    def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs=None) -> None:
         """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
         directions (n, 3), geomid, dist, normal) were fired now. If a moving geom has
         moved since the rays recorded before, those are cast against the moving geoms
-        at their old pose first."""
+        at their old pose first. ``fill_dirs(a, b)``: called before rays ``a:b``'s
+        directions are read (the caller may fill them lazily)."""
         if len(self.moving_geoms):
             pose = self._moving_pose_now()
             if self._moving is None or not np.array_equal(pose, self._moving_pose):
                 pa, pb = self._pending
                 if pb > pa:
+                    if fill_dirs is not None:
+                        fill_dirs(pa, pb)
                     self._cast_moving(pa, pb, bufs)
                 self._pending = (a, a)
                 self._moving_set()
         pa, pb = self._pending
         self._pending = (a if pb == pa else pa, b)
-        o, d, gid, dist, nrm = bufs
-        dist[a:b], gid[a:b], nrm[a:b] = -1.0, -1, 0.0
-        if self._bufs32 is None or len(self._bufs32[0]) != len(o):
-            self._bufs32 = (np.zeros((len(o), 3), np.float32), np.zeros((len(o), 3), np.float32))
-        self._bufs32[0][a:b] = o[a:b]
-        self._bufs32[1][a:b] = d[a:b]
+        if a == 0:  # a new scan
+            _, _, gid, dist, nrm = bufs
+            dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
 
-    def _f32(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray]:
-        o, d = self._bufs32
-        return o[a:b], d[a:b]
+    def _f32(self, a: int, b: int, bufs) -> tuple[np.ndarray, np.ndarray]:
+        return bufs[0][a:b].astype(np.float32), bufs[1][a:b].astype(np.float32)
 
     def _cast_moving(self, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
         moving = self._moving
         if moving is not None:
             o, d, gid, dist, nrm = bufs
             moving.cast(
-                self._model, o[a:b], d[a:b], dist[a:b], gid[a:b], nrm[a:b], *self._f32(a, b)
+                self._model, o[a:b], d[a:b], dist[a:b], gid[a:b], nrm[a:b], *self._f32(a, b, bufs)
             )
 
-    def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float) -> None:
+    def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs=None) -> None:
         """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast,
         then the static geoms for all; ``mj_multiRay``'s outputs in ``bufs``."""
         pa, pb = self._pending
+        if fill_dirs is not None:
+            fill_dirs(pa, pb)
         if pb > pa:
             self._cast_moving(pa, pb, bufs)
         self._pending = (0, 0)
         o, d, gid, dist, nrm = bufs
-        o32, d32 = self._f32(0, n)
+        o32, d32 = self._f32(0, n, bufs)
         self._static.cast(self._model, o[:n], d[:n], dist[:n], gid[:n], nrm[:n], o32, d32)
         far = dist[:n] > cutoff
         dist[:n][far], gid[:n][far], nrm[:n][far] = -1.0, -1, 0.0

@@ -1,0 +1,251 @@
+"""Closed-loop speed per scenario: wall time per simulated second by stage, real-time
+factor, and the LiDAR casters side by side.
+
+    python benchmarks/loop.py [--scenarios slalom_10 busy_street] [--duration 10]
+                              [--rounds 3] [--compare REV ...] [--json FILE]
+
+Each round runs every code (this checkout, then each ``--compare`` revision, checked out
+into a temporary ``git worktree`` as ``benchmarks/env_ab.py`` does) once per scenario, in
+turns, each run its own process (``PYTHONPATH`` = that checkout) with the scenario's
+default full perception for ``--duration`` simulated seconds. The machine's speed drifts
+from one minute to the next, so the table reports each code's median of the rounds and
+its median ratio to this checkout in the same round. Stages: ``lidar`` (the VLP-16's
+slices and scan, inside physics), ``physics`` net of the LiDAR, and the stack's own
+stages (``perception`` is candidates + crops + classifier).
+
+The LiDAR rows (this checkout, one process, one core, the same 28,800 rays of a 10 Hz
+scan from the start pose, interleaved repeat by repeat): the project's scan with each
+backend (casts + float64 hits + noise, intensity, dropout, labels), bare ``mj_multiRay``
+(the 50 per-tick calls), and the bare Embree casts the ``embree`` backend makes (its
+BVH's first hits, float32, without the float64 hits or the sensor model).
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+HERE = Path(__file__).resolve().parent
+REPEATS = 9
+
+
+def measure_run(scenario: str, duration_s: float, overrides: dict) -> dict:
+    """One closed loop in this process: wall seconds per simulated second by stage.
+    Sent as source to child processes, so it uses only what older revisions have."""
+    import time
+
+    from conesim.loop import ClosedLoop
+    from conesim.scenario import load_scenario
+
+    sc, path = load_scenario(scenario)
+    if overrides.get("lidar_backend"):
+        lid = sc.sensors.lidar.model_copy(update={"backend": overrides["lidar_backend"]})
+        sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"lidar": lid})})
+    loop = ClosedLoop(sc, path)
+    t0 = time.perf_counter()
+    res = loop.run(duration_s=duration_s)
+    wall = time.perf_counter() - t0
+    sim = float(res.metrics["sim_time_s"])
+    stages = {k: v / sim for k, v in loop.timing.total_s.items()}
+    if "physics" in stages and "lidar" in stages:
+        stages["physics"] -= stages["lidar"]  # the LiDAR's slices run inside physics
+    return {"rtf": sim / wall, "wall_per_sim_s": wall / sim, "stages": stages}
+
+
+_CHILD = """
+import json, os, sys
+os.environ.setdefault("MUJOCO_GL", "egl")
+import conesim
+assert conesim.__file__.startswith({root!r}), conesim.__file__
+{source}
+print(json.dumps(measure_run({scenario!r}, {duration!r}, {overrides!r})))
+"""
+
+
+def _git(root: Path, *args: str) -> str:
+    out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "git failed")
+    return out.stdout.strip()
+
+
+def _child(root: Path, scenario: str, duration: float, overrides: dict) -> dict:
+    code = _CHILD.format(
+        root=str(root),
+        source=inspect.getsource(measure_run),
+        scenario=scenario,
+        duration=duration,
+        overrides=overrides,
+    )
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"{root}: {out.stderr.strip().splitlines()[-1]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+# -- the LiDAR rows ----------------------------------------------------------------------
+def lidar_rows(scene: str) -> dict[str, float]:
+    """Median seconds of one 10 Hz scan's rays by each caster (see the module doc)."""
+    import mujoco
+    import numpy as np
+
+    from conesim.rng import component_rng
+    from conesim.scenario import build_layout, load_scenario
+    from sim.sensors.lidar import LidarConfig, Vlp16
+    from sim.world import WORLD_GEOMGROUP, build_world
+
+    sc, path = load_scenario(scene)
+    layout = build_layout(sc, path, component_rng(sc.seed, "course"))
+    world = build_world(layout.cones, layout.props, sc.lighting)
+    m, d = world.model, world.data
+    lidars = {b: Vlp16(world, LidarConfig(backend=b), np.random.default_rng(0)) for b in
+              ("embree", "mujoco")}  # fmt: skip
+    ref = lidars["mujoco"]
+    pos, R = ref.pose_world()
+    dirs = ref._dirs_lidar @ R.T  # noqa: SLF001 - the same rays, world frame
+    n = len(dirs)
+    gid, dist, nrm = np.zeros(n, np.int32), np.zeros(n), np.zeros((n, 3))
+    bounds = ref._ray_bounds  # noqa: SLF001
+    caster = lidars["embree"]._caster  # noqa: SLF001
+    scenes = [s for gs in (caster._static, caster._moving_set()) if gs is not None  # noqa: SLF001
+              for s in (gs.flat, gs.proxy) if s is not None]  # fmt: skip
+    o32 = np.broadcast_to(pos, (n, 3)).astype(np.float32)
+    d32 = dirs.astype(np.float32)
+
+    def scan(lidar=None) -> None:
+        for _ in range(lidar.ticks_per_scan):
+            cloud = lidar.on_tick()
+        assert cloud is not None
+
+    def bare_mujoco() -> None:
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            mujoco.mj_multiRay(
+                m, d, pos, dirs[a:b].reshape(-1), WORLD_GEOMGROUP, 1, world.chassis_body_id,
+                gid[a:b], dist[a:b], nrm[a:b].reshape(-1), b - a, ref.config.range_max_m,
+            )  # fmt: skip
+
+    def bare_embree() -> None:
+        for s in scenes:
+            s.run(o32, d32, output=1)
+
+    fns = {
+        "scan, embree backend": lambda: scan(lidars["embree"]),
+        "scan, mujoco backend": lambda: scan(lidars["mujoco"]),
+        "bare mj_multiRay, 50 per-tick calls": bare_mujoco,
+        "bare Embree casts (float32 first hits)": bare_embree,
+    }
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for fn in fns.values():
+        fn()
+    for _ in range(REPEATS):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    load = os.getloadavg()
+    for scenario in args.scenarios:
+        t = Table(
+            title=f"{scenario}: wall ms per simulated s, median of {args.rounds} rounds, "
+            f"{args.duration:g} s runs (load {load[0]:.1f})"
+        )
+        t.add_column("code")
+        runs = {code: results[code][scenario] for code in results}
+        stages = sorted({s for rs in runs.values() for r in rs for s in r["stages"]})
+        for s in stages:
+            t.add_column(s, justify="right")
+        t.add_column("real-time factor", justify="right")
+        t.add_column("RTF / this checkout's", justify="right")
+        ours = [r["rtf"] for r in runs["this checkout"]]
+        for code, rs in runs.items():
+            cells = [
+                f"{1e3 * statistics.median(r['stages'].get(s, 0.0) for r in rs):.0f}"
+                for s in stages
+            ]
+            ratio = statistics.median(r["rtf"] / o for r, o in zip(rs, ours, strict=True))
+            rtf = statistics.median(r["rtf"] for r in rs)
+            t.add_row(code, *cells, f"{rtf:.2f}", f"{ratio:.2f}")
+        con.print(t)
+    for scene, rows in lidar.items():
+        t = Table(title=f"LiDAR, {scene}: one 10 Hz scan (28,800 rays), median of {REPEATS}")
+        t.add_column("caster")
+        t.add_column("ms", justify="right")
+        t.add_column("/ bare Embree", justify="right")
+        bare = rows["bare Embree casts (float32 first hits)"]
+        for k, v in rows.items():
+            t.add_row(k, f"{1e3 * v:.2f}", f"{v / bare:.2f}")
+        con.print(t)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenarios", nargs="+", default=["slalom_10", "busy_street"])
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated s per run")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--compare", nargs="*", default=[], metavar="REV")
+    ap.add_argument("--lidar-backend", choices=["embree", "mujoco"], default=None,
+                    help="this checkout's runs: override [sensors.lidar] backend")  # fmt: skip
+    ap.add_argument("--no-loop", action="store_true", help="only the LiDAR rows")
+    ap.add_argument("--json", type=Path, default=None, help="write the numbers here")
+    args = ap.parse_args()
+    root = Path(_git(HERE, "rev-parse", "--show-toplevel"))
+    codes: list[tuple[str, Path, dict]] = [
+        ("this checkout", root, {"lidar_backend": args.lidar_backend})
+    ]
+    made: list[Path] = []
+    results: dict[str, dict[str, list[dict]]] = {}
+    try:
+        for rev in args.compare:
+            try:
+                sha = _git(root, "rev-parse", "--verify", "--short", f"{rev}^{{commit}}")
+            except RuntimeError:
+                print(f"loop.py: unknown git revision {rev!r}", file=sys.stderr)
+                return 2
+            tree = Path(tempfile.mkdtemp(prefix=f"conesim-{sha}-"))
+            _git(root, "worktree", "add", "--detach", str(tree), sha)
+            made.append(tree)
+            codes.append((sha, tree, {}))
+        if not args.no_loop:
+            results = {c: {s: [] for s in args.scenarios} for c, _, _ in codes}
+            for r in range(args.rounds):
+                for scenario in args.scenarios:
+                    for label, tree, over in codes:
+                        out = _child(tree, scenario, args.duration, over)
+                        results[label][scenario].append(out)
+                        print(f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}", flush=True)
+    finally:
+        for tree in made:
+            _git(root, "worktree", "remove", "--force", str(tree))
+    lidar = {s: lidar_rows(s) for s in ("busy_street", "slalom_10")}
+    if args.no_loop:
+        args.scenarios = []
+    _print(results, lidar, args)
+    if args.json:
+        args.json.write_text(
+            json.dumps({"loop": results, "lidar": lidar, "load": os.getloadavg()}, indent=1)
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
