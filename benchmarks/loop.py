@@ -98,7 +98,8 @@ def _child(root: Path, scenario: str, duration: float, overrides: dict) -> dict:
 
 # -- the LiDAR rows ----------------------------------------------------------------------
 def lidar_rows(scene: str) -> dict[str, float]:
-    """Median seconds of one 10 Hz scan's rays by each caster (see the module doc)."""
+    """Median (wall, this thread's CPU) seconds of one 10 Hz scan's rays by each caster
+    (see the module doc). On a loaded machine the CPU time is the steadier figure."""
     import mujoco
     import numpy as np
 
@@ -147,15 +148,17 @@ def lidar_rows(scene: str) -> dict[str, float]:
         "bare mj_multiRay, 50 per-tick calls": bare_mujoco,
         "bare Embree casts (float32 first hits)": bare_embree,
     }
-    times: dict[str, list[float]] = {k: [] for k in fns}
+    wall: dict[str, list[float]] = {k: [] for k in fns}
+    cpu: dict[str, list[float]] = {k: [] for k in fns}
     for fn in fns.values():
         fn()
     for _ in range(REPEATS):
         for k, fn in fns.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             fn()
-            times[k].append(time.perf_counter() - t0)
-    return {k: statistics.median(v) for k, v in times.items()}
+            cpu[k].append(time.thread_time() - c0)
+            wall[k].append(time.perf_counter() - t0)
+    return {k: (statistics.median(wall[k]), statistics.median(cpu[k])) for k in fns}
 
 
 def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
@@ -189,11 +192,13 @@ def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
     for scene, rows in lidar.items():
         t = Table(title=f"LiDAR, {scene}: one 10 Hz scan (28,800 rays), median of {REPEATS}")
         t.add_column("caster")
-        t.add_column("ms", justify="right")
+        t.add_column("wall ms", justify="right")
         t.add_column("/ bare Embree", justify="right")
-        bare = rows["bare Embree casts (float32 first hits)"]
-        for k, v in rows.items():
-            t.add_row(k, f"{1e3 * v:.2f}", f"{v / bare:.2f}")
+        t.add_column("CPU ms", justify="right")
+        t.add_column("/ bare Embree", justify="right")
+        bw, bc = rows["bare Embree casts (float32 first hits)"]
+        for k, (w, c) in rows.items():
+            t.add_row(k, f"{1e3 * w:.2f}", f"{w / bw:.2f}", f"{1e3 * c:.2f}", f"{c / bc:.2f}")
         con.print(t)
 
 

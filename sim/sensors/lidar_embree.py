@@ -43,6 +43,8 @@ _PLANE_INF_M = 1e4  # half size of a plane MuJoCo treats as infinite (size 0)
 _PROXY_PAD = 1e-3  # proxies: 0.1 % + 1 mm larger than the geom's bounding box
 _STEP_M = 1e-5  # past a proxy face before casting on
 _MAX_PROXY_STEPS = 32
+#: ticks the moving geoms must stand still before their BVH is rebuilt at the new pose
+_REST_TICKS = 2
 
 # Box corners (-1/+1 per axis) and its 12 triangles.
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
@@ -526,6 +528,12 @@ class EmbreeCaster:
         #: how many times the moving geoms' scene has been built
         self.rebuilds = 0
         self._pending = (0, 0)  # rays a:b recorded since the moving set was last cast
+        self._geomgroup = np.asarray(geomgroup, np.uint8)
+        self._bodyexclude = int(bodyexclude)
+        self._last_pose = np.zeros((0, 7))
+        self._still = 0
+        #: slices cast against the moving geoms by mj_multiRay (while one moved)
+        self.multiray_slices = 0
 
     def _moving_pose_now(self) -> np.ndarray:
         """The moving geoms' bodies' poses (their geoms' poses follow from them)."""
@@ -570,25 +578,61 @@ class EmbreeCaster:
     # -- deferred, slice by slice ----------------------------------------------------
     def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs=None) -> None:
         """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
-        directions (n, 3), geomid, dist, normal) were fired now. If a moving geom has
-        moved since the rays recorded before, those are cast against the moving geoms
-        at their old pose first. ``fill_dirs(a, b)``: called before rays ``a:b``'s
-        directions are read (the caller may fill them lazily)."""
-        if len(self.moving_geoms):
-            pose = self._moving_pose_now()
-            if self._moving is None or not np.array_equal(pose, self._moving_pose):
-                pa, pb = self._pending
-                if pb > pa:
-                    if fill_dirs is not None:
-                        fill_dirs(pa, pb)
-                    self._cast_moving(pa, pb, bufs)
-                self._pending = (a, a)
-                self._moving_set()
-        pa, pb = self._pending
-        self._pending = (a if pb == pa else pa, b)
+        directions (n, 3), geomid, dist, normal) were fired now; ``fill_dirs(a, b)`` is
+        called before rays ``a:b``'s directions are read (the caller may fill them
+        lazily).
+
+        The moving geoms: while none of them moves, rays wait for :meth:`flush` and
+        are cast against the moving geoms' BVH; while one moves, the slice is cast
+        against the moving geoms now with ``mj_multiRay`` itself (``flg_static = 0``:
+        the same numbers as the mujoco backend, no BVH rebuilt every tick); once they
+        have stood still for :data:`_REST_TICKS` ticks the BVH is rebuilt at the new pose.
+        """
         if a == 0:  # a new scan
             _, _, gid, dist, nrm = bufs
             dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
+        if len(self.moving_geoms):
+            pose = self._moving_pose_now()
+            if self._moving is None or not np.array_equal(pose, self._moving_pose):
+                self._flush_pending(bufs, fill_dirs)  # fired at the BVH's pose
+                still = np.array_equal(pose, self._last_pose)
+                self._still = self._still + 1 if still else 0
+                self._last_pose = pose
+                if self._still < _REST_TICKS and self._moving is not None:
+                    if fill_dirs is not None:
+                        fill_dirs(a, b)
+                    self._multiray_moving(a, b, bufs)
+                    return
+                self._moving_set()
+        pa, pb = self._pending
+        self._pending = (a if pb == pa else pa, b)
+
+    def _flush_pending(self, bufs, fill_dirs) -> None:
+        pa, pb = self._pending
+        if pb > pa:
+            if fill_dirs is not None:
+                fill_dirs(pa, pb)
+            self._cast_moving(pa, pb, bufs)
+        self._pending = (0, 0)
+
+    def _multiray_moving(self, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
+        """Rays ``a:b`` (one pose) against the moving geoms only, by ``mj_multiRay``."""
+        o, d, gid, dist, nrm = bufs
+        mujoco.mj_multiRay(
+            self._model,
+            self._data,
+            o[a],
+            d[a:b].reshape(-1),
+            self._geomgroup,
+            0,
+            self._bodyexclude,
+            gid[a:b],
+            dist[a:b],
+            nrm[a:b].reshape(-1),
+            b - a,
+            1e30,
+        )
+        self.multiray_slices += 1
 
     def _f32(self, a: int, b: int, bufs) -> tuple[np.ndarray, np.ndarray]:
         return bufs[0][a:b].astype(np.float32), bufs[1][a:b].astype(np.float32)
@@ -607,9 +651,7 @@ class EmbreeCaster:
         pa, pb = self._pending
         if fill_dirs is not None:
             fill_dirs(pa, pb)
-        if pb > pa:
-            self._cast_moving(pa, pb, bufs)
-        self._pending = (0, 0)
+        self._flush_pending(bufs, None)
         o, d, gid, dist, nrm = bufs
         o32, d32 = self._f32(0, n, bufs)
         self._static.cast(self._model, o[:n], d[:n], dist[:n], gid[:n], nrm[:n], o32, d32)

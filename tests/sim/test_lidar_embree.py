@@ -57,8 +57,9 @@ def test_busy_street_scans_equal(yaw_rad: float) -> None:
 
 
 def test_scans_equal_while_a_cone_is_knocked_over() -> None:
-    # A cone 6 m ahead is kicked sideways and up: it tumbles (awake) while both LiDARs
-    # scan it tick by tick; the moving geoms' scene is rebuilt while it moves.
+    # The nearest cone is kicked sideways and up: it tumbles (awake) while both LiDARs
+    # scan it tick by tick (the embree backend casts the moving geoms with mj_multiRay
+    # while one moves), then comes to rest (the cones' BVH is rebuilt at the new pose).
     world = _scenario_world("slalom_10")
     m, d = world.model, world.data
     a, b = _pair(world)
@@ -78,7 +79,18 @@ def test_scans_equal_while_a_cone_is_knocked_over() -> None:
             assert (a.last_labels.cone_index == cone).sum() > 0
     assert scans == 3
     assert world.cone_tilt_rad()[cone] > 0.3  # it did fall over
-    assert a._caster.rebuilds > 10  # noqa: SLF001
+    caster = a._caster  # noqa: SLF001
+    assert caster.multiray_slices > 100 and caster.rebuilds == 1
+    after = 0  # whole scans cast with the rebuilt BVH
+    for _ in range(60 * a.ticks_per_scan):  # until it rests and the BVH is rebuilt
+        mujoco.mj_step(m, d)
+        ca, cb = a.on_tick(), b.on_tick()
+        if ca is not None:
+            _assert_same_scan(a, ca, b, cb)
+            after += caster.rebuilds > 1
+            if after == 2:
+                break
+    assert after == 2 and caster.rebuilds == 2
 
 
 def test_geom_filter_and_ego_exclusion() -> None:
