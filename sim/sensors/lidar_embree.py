@@ -452,15 +452,19 @@ class _GeomSet:
         box = np.flatnonzero(self.tri_tie[p])
         if len(box):
             x[box], n[box] = self._box(model, g[box], oi[box], di[box])
-            for cand in self.partners[p[box]].T:  # boxes sharing the hit face's plane
-                j = np.flatnonzero(cand >= 0)
-                if not len(j):
-                    continue
-                xc, nc = self._box(model, cand[j], oi[box[j]], di[box[j]])
-                jb, xb = box[j], x[box[j]]
-                win = (xc >= 0) & ((xb < 0) | (xc < xb) | ((xc == xb) & (cand[j] < g[jb])))
-                jb = jb[win]
-                x[jb], n[jb], g[jb] = xc[win], nc[win], cand[j][win]
+            hb, kb = np.nonzero(self.partners[p[box]] >= 0)
+            if len(hb):  # the boxes sharing the hit face's plane: nearest, then lowest id
+                cg = self.partners[p[box]][hb, kb]
+                xc, nc = self._box(model, cg, oi[box[hb]], di[box[hb]])
+                rows = np.concatenate([box, box[hb]])
+                allx = np.concatenate([x[box], xc])
+                allg = np.concatenate([g[box], cg])
+                alln = np.concatenate([n[box], nc])
+                order = np.lexsort((allg, np.where(allx >= 0, allx, np.inf), rows))
+                r = rows[order]
+                first = order[np.r_[True, r[1:] != r[:-1]]]
+                x[rows[first]], g[rows[first]] = allx[first], allg[first]
+                n[rows[first]] = alln[first]
         better = (x >= 0) & front & ((dist[i] < 0) | (x < dist[i]))
         i = i[better]
         dist[i], geom[i], normal[i] = x[better], g[better], n[better]
@@ -532,6 +536,9 @@ class EmbreeCaster:
         self._bodyexclude = int(bodyexclude)
         self._last_pose = np.zeros((0, 7))
         self._still = 0
+        self._moving_trees = np.unique(model.body_treeid[self._moving_bodies])
+        self._asleep = False
+        self._at_bvh_pose = False
         #: slices cast against the moving geoms by mj_multiRay (while one moved)
         self.multiray_slices = 0
 
@@ -591,7 +598,7 @@ class EmbreeCaster:
         if a == 0:  # a new scan
             _, _, gid, dist, nrm = bufs
             dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
-        if len(self.moving_geoms):
+        if len(self.moving_geoms) and not self._resting():
             pose = self._moving_pose_now()
             if self._moving is None or not np.array_equal(pose, self._moving_pose):
                 self._flush_pending(bufs, fill_dirs)  # fired at the BVH's pose
@@ -599,13 +606,22 @@ class EmbreeCaster:
                 self._still = self._still + 1 if still else 0
                 self._last_pose = pose
                 if self._still < _REST_TICKS and self._moving is not None:
+                    self._at_bvh_pose = False
                     if fill_dirs is not None:
                         fill_dirs(a, b)
                     self._multiray_moving(a, b, bufs)
                     return
                 self._moving_set()
+            self._at_bvh_pose = True
         pa, pb = self._pending
         self._pending = (a if pb == pa else pa, b)
+
+    def _resting(self) -> bool:
+        """The moving geoms are where their BVH has them, and all their bodies slept
+        through the last step (sleeping bodies are not integrated): no pose check."""
+        asleep = not self._data.tree_awake[self._moving_trees].any()
+        was, self._asleep = self._asleep, asleep
+        return asleep and was and self._at_bvh_pose
 
     def _flush_pending(self, bufs, fill_dirs) -> None:
         pa, pb = self._pending
