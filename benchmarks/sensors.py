@@ -61,7 +61,8 @@ def _bare(world: World, lidar: Vlp16) -> float:
 
 def bench_lidar(table: Table, scene: str) -> None:
     world = _world(scene)
-    lidar = Vlp16(world, LidarConfig(), np.random.default_rng(0))
+    # the mujoco backend against its own bare casts; benchmarks/loop.py compares backends
+    lidar = Vlp16(world, LidarConfig(backend="mujoco"), np.random.default_rng(0))
     _lidar_scan(lidar)
     scan, bare = [], []
     for _ in range(REPEATS):
@@ -70,7 +71,7 @@ def bench_lidar(table: Table, scene: str) -> None:
     s, b = statistics.median(scan), statistics.median(bare)
     rays_per_s = lidar.n_rays / s
     table.add_row(
-        f"VLP-16 10 Hz scan, {scene} ({world.model.ngeom} geoms)",
+        f"VLP-16 10 Hz scan (mujoco backend), {scene} ({world.model.ngeom} geoms)",
         f"{1e3 * s:.1f} ms",
         f"{rays_per_s / 1e6:.2f} M rays/s; bare mj_multiRay {1e3 * b:.1f} ms; "
         f"overhead {100 * (s / b - 1):+.0f} %; {rays_per_s / REAL_POINTS_PER_S:.2f}x real",

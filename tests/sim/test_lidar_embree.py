@@ -9,7 +9,8 @@ import pytest
 from conesim.rng import component_rng
 from conesim.scenario import build_layout, load_scenario
 from sim.sensors.lidar import LidarConfig, Vlp16
-from sim.sensors.lidar_embree import EmbreeCaster, ray_box, ray_curved
+from sim.sensors.lidar_embree import EmbreeCaster
+from sim.sensors.ray_primitives import ray_box, ray_curved
 from sim.world import WORLD_GEOMGROUP, World, build_world
 
 
@@ -132,3 +133,20 @@ def test_primitives_match_mj_ray_geom() -> None:
         assert ((want >= 0) == (got >= 0)).all(), gtype
         assert 0.2 * n < (want >= 0).sum() < n
         np.testing.assert_allclose(got[want >= 0], want[want >= 0], rtol=0, atol=1e-9)
+
+
+def test_static_geoms_moved_by_editing_the_model() -> None:
+    # The dataset's pool world moves its props per scene through model.body_pos: the
+    # static BVH follows (rebuilt at the next scan), the scans stay equal.
+    world = _scenario_world("busy_street")
+    m, d = world.model, world.data
+    m.opt.enableflags &= ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)  # as the pool world
+    a, b = _pair(world)
+    a.scan_now(), b.scan_now()
+    for j in range(len(world.props)):
+        m.body_pos[m.body(f"prop{j}_prop").id, 0] += 3.0
+    mujoco.mj_forward(m, d)
+    ca, cb = a.scan_now(), b.scan_now()
+    _assert_same_scan(a, ca, b, cb)
+    assert a._caster.static_rebuilds == 1  # noqa: SLF001
+    assert (a.last_labels.prop_index >= 0).sum() > 1000
