@@ -25,6 +25,7 @@ import numpy as np
 import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from conesim.io.config import BagConfig
 from conesim.stack.config import ControllerConfig, EstimationConfig, PlannerConfig, StackConfig
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
@@ -137,6 +138,7 @@ class Scenario(_Strict):
     mapping: ConeMapConfig = ConeMapConfig()
     planner: PlannerConfig = PlannerConfig()
     controller: ControllerConfig = ControllerConfig()
+    bag: BagConfig = BagConfig()  # conesim run --bag (conesim.io)
 
     def stack_config(self) -> StackConfig:
         """The stack's tables: what :class:`~conesim.stack.autonomy.Autonomy` is built with."""

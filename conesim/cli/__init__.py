@@ -15,6 +15,7 @@ import sys
 
 from conesim.cli.common import EXIT_BAD_INPUT, UserError, setup_gl
 from conesim.cli.perception import add_perception_verbs
+from conesim.cli.replay import add_replay_verb
 from conesim.cli.run import add_run_verbs
 from conesim.cli.sweep import add_sweep_verb
 
@@ -28,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_verbs(sub)  # run, validate
     add_sweep_verb(sub)
     add_perception_verbs(sub)  # dataset, train, eval-classifiers, eval-detection
+    add_replay_verb(sub)
     return p
 
 

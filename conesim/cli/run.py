@@ -90,10 +90,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         observers.append(SensorRecorder(Path(args.record_sensors), args.sensors_every))
     viz = _viz_observers(args, console)
     observers.extend(viz.values())
-    want_sensors = bool(args.record_sensors or args.viewer or args.record)
+    bag = _bag_recorder(args, scenario)
+    if bag is not None:
+        observers.append(bag)
+    want_sensors = bool(args.record_sensors or args.viewer or args.record or args.bag)
     loop = ClosedLoop(
         scenario, path, seed=args.seed, observers=observers, sensors=True if want_sensors else None
     )
+    if bag is not None:
+        bag.attach(loop)
     duration = scenario.duration_s if args.duration is None else args.duration
     with Progress(
         TextColumn(f"[bold]{scenario.name}[/bold] seed {loop.seed}"),
@@ -110,10 +115,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     write_json(out / "results.json", result.metrics)
     plot_map(result, out / "map.png")
     written = [out / "results.json", out / "map.png", *_write_viz(viz, loop, out, console)]
+    if bag is not None:
+        written.append(bag.close())
     Console().print(_summary_table(result.metrics))
     Console().print(f"wrote {', '.join(str(w) for w in written)}", highlight=False)
     _keep_viewer_open(viz.get("viewer"), console)
     return EXIT_OK if (result.metrics["success"] or not args.check) else EXIT_FAILED
+
+
+def _bag_recorder(args: argparse.Namespace, scenario: Any):
+    """The ``--bag`` observer (:class:`conesim.io.bag.BagRecorder`), or None."""
+    if not args.bag:
+        return None
+    from conesim.io.bag import BagRecorder
+
+    try:
+        return BagRecorder(Path(args.bag), scenario.bag, args.bag_storage)
+    except (ValueError, FileExistsError) as e:
+        raise UserError(f"--bag: {e}") from None
 
 
 def _viz_observers(args: argparse.Namespace, console) -> dict[str, Any]:
@@ -263,6 +282,20 @@ def add_run_verbs(sub: Any) -> None:
         metavar="N",
         help="with --record: one replay frame every N control periods (default 5 = 10 Hz); "
         "larger makes smaller files",
+    )
+    r.add_argument(
+        "--bag",
+        metavar="FILE",
+        default=None,
+        help="also write the run as a ROS 2 bag (FILE.mcap: one MCAP file Foxglove opens; "
+        "FILE.db3: one sqlite3 file; another name: a rosbag2 directory); topics and rates "
+        "from the scenario's [bag] table",
+    )
+    r.add_argument(
+        "--bag-storage",
+        choices=("mcap", "sqlite3"),
+        default=None,
+        help="storage of --bag (default: from its suffix, else mcap)",
     )
     r.set_defaults(func=cmd_run)
 

@@ -32,7 +32,7 @@ of the pool at a random offset (cheap: two saturating ``cv2`` adds on 1080p).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import mujoco
@@ -307,6 +307,22 @@ class Camera:
         self._update_exposure()
         rgb = self._finish(self._render_full_raw())
         return self._frame(rgb, (0, 0, self.width_px, self.height_px))
+
+    def snapshot(self, downscale: int = 1) -> CameraFrame:
+        """The full frame now for a recorder: the exposure gain as it stands, no noise,
+        no metering, no random draws, so taking one never changes what :meth:`windows`
+        and :meth:`render` deliver. ``downscale`` renders at ``1 / downscale`` of the
+        size (the same field of view; ``K`` of the smaller image)."""
+        if downscale == 1:
+            raw = self._render_full_raw()
+            K = self.K.copy()
+        else:
+            w, h = self.width_px // downscale, self.height_px // downscale
+            raw = self._scene(w, h, (0, 0, self.width_px, self.height_px)).render()
+            K = intrinsics(w, h, self.fovy_rad)
+        rgb = cv2.LUT(np.ascontiguousarray(raw), self._lut)
+        frame = self._frame(rgb, (0, 0, rgb.shape[1], rgb.shape[0]))
+        return replace(frame, K=K, width_px=rgb.shape[1], height_px=rgb.shape[0])
 
     def clip_box(self, box_px: np.ndarray) -> tuple[int, int, int, int]:
         """A box ``u0, v0, u1, v1`` clipped to the image (may be empty)."""

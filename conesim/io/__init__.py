@@ -1,0 +1,10 @@
+"""Bags: runs written as ROS 2 bags, recorded bags read back (glue: may import the stack,
+the messages, the simulator and the scenario; the stack never imports this package).
+
+- :mod:`conesim.io.config`: the scenario's ``[bag]`` table.
+- :mod:`conesim.io.ros`: conesim messages as ROS 2 messages and back.
+- :mod:`conesim.io.bag`: :class:`~conesim.io.bag.BagRecorder`, the loop observer of
+  ``conesim run --bag``.
+- :mod:`conesim.io.reader`: a recorded bag (ROS 1 or ROS 2) as the stack's messages, with
+  a topic mapping file for bags from real drivers.
+"""

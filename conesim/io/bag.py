@@ -1,0 +1,404 @@
+"""``conesim run --bag``: a ROS 2 bag of the run, written by a loop observer.
+
+:class:`BagRecorder` taps the :class:`~conesim.stack.autonomy.Autonomy` (every message the
+loop delivers, as it is delivered: clouds, wheel odometry, VIO and ground-truth poses, GNSS
+fixes) and, as a loop observer, samples what the stack made of them (estimate, detections,
+map, path, command) and the truth. Everything is stamped with simulated time; a message's
+bag (log) time is when the stack received or produced it, its header stamp the time it
+describes. Taking camera frames never changes the camera's exposure or noise streams
+(:meth:`~sim.sensors.camera.Camera.snapshot`), so a run with ``--bag`` drives exactly as
+one without.
+
+Written with ``rosbags`` (pure Python, MCAP and sqlite3 storage, no ROS install). A path
+ending in ``.mcap`` or ``.db3`` is written as that one storage file (Foxglove opens it;
+``ros2 bag`` from Iron on, and rosbags, read it); any other path becomes a rosbag2
+directory (``metadata.yaml`` + the storage file) that every ``ros2 bag`` reads.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+
+from conesim.io import ros
+from conesim.io.config import BagConfig
+from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, WheelOdometry
+
+#: topic -> message type of everything a bag may hold
+TOPICS = {
+    "/velodyne_points": "sensor_msgs/msg/PointCloud2",
+    "/camera/image_raw/compressed": "sensor_msgs/msg/CompressedImage",
+    "/camera/image_raw": "sensor_msgs/msg/Image",
+    "/camera/camera_info": "sensor_msgs/msg/CameraInfo",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/odom": "nav_msgs/msg/Odometry",
+    "/ground_truth/odom": "nav_msgs/msg/Odometry",
+    "/ground_truth/cones": "visualization_msgs/msg/MarkerArray",
+    "/vehicle/wheel_odometry": "sensor_msgs/msg/JointState",
+    "/gnss/fix": "sensor_msgs/msg/NavSatFix",
+    "/vio/odom": "nav_msgs/msg/Odometry",
+    "/cones/detections": "visualization_msgs/msg/MarkerArray",
+    "/cones/map": "visualization_msgs/msg/MarkerArray",
+    "/path": "nav_msgs/msg/Path",
+    "/cmd": "ackermann_msgs/msg/AckermannDriveStamped",
+    "/conesim/stack_config": "std_msgs/msg/String",
+}
+_GROUP = {
+    "/velodyne_points": "lidar",
+    "/camera/image_raw/compressed": "camera",
+    "/camera/image_raw": "camera",
+    "/camera/camera_info": "camera",
+    "/tf_static": "tf",
+    "/tf": "tf",
+    "/odom": "odom",
+    "/ground_truth/odom": "ground_truth",
+    "/ground_truth/cones": "ground_truth",
+    "/vehicle/wheel_odometry": "estimation_sensors",
+    "/gnss/fix": "estimation_sensors",
+    "/vio/odom": "estimation_sensors",
+    "/cones/detections": "stack",
+    "/cones/map": "stack",
+    "/path": "stack",
+    "/cmd": "stack",
+}
+STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
+_SUFFIX = {"mcap": ".mcap", "sqlite3": ".db3"}
+
+
+def storage_for(path: Path, storage: str | None) -> str:
+    """The storage of a bag path: ``storage`` if given, else from the suffix (``.db3``:
+    sqlite3), else MCAP.
+
+    Raises:
+        ValueError: ``storage`` contradicts the suffix.
+    """
+    by_suffix = {".mcap": "mcap", ".db3": "sqlite3"}.get(path.suffix)
+    if storage is None:
+        return by_suffix or "mcap"
+    if storage not in STORAGES:
+        raise ValueError(f"storage {storage!r}: use mcap or sqlite3")
+    if by_suffix is not None and by_suffix != storage:
+        raise ValueError(f"{path}: a {path.suffix} file cannot hold {storage} storage")
+    return storage
+
+
+class BagWriter:
+    """A rosbag2 writer that adds connections on first use and serialises with
+    :func:`conesim.io.ros.typestore`.
+
+    Args:
+        path: the bag (see the module doc: a storage file or a directory).
+        storage: ``mcap`` or ``sqlite3`` (None: from the suffix).
+        compression: zstd compression of the storage chunks.
+
+    Raises:
+        FileExistsError: ``path`` exists.
+    """
+
+    def __init__(self, path: Path, storage: str | None = None, compression: bool = False) -> None:
+        self.path = Path(path)
+        self.storage = storage_for(self.path, storage)
+        if self.path.exists():
+            raise FileExistsError(f"{self.path} exists (a bag is never overwritten)")
+        self.single_file = self.path.suffix in (".mcap", ".db3")
+        self._dir = self.path.with_name(self.path.name + ".part") if self.single_file else self.path
+        if self._dir.exists():
+            shutil.rmtree(self._dir)
+        self._dir.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = Writer(self._dir, version=9, storage_plugin=STORAGES[self.storage])
+        if compression:
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        self._writer.open()
+        self._conns: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        self.bytes: dict[str, int] = {}
+
+    def write(self, topic: str, t_s: float, msg: Any) -> None:
+        """Writes ``msg`` on ``topic`` with bag time ``t_s`` (sim seconds)."""
+        msgtype = TOPICS[topic]
+        conn = self._conns.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, msgtype, typestore=ros.typestore())
+            self._conns[topic] = conn
+        data = ros.typestore().serialize_cdr(msg, msgtype)
+        self._writer.write(conn, ros.to_ns(t_s), data)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        self.bytes[topic] = self.bytes.get(topic, 0) + len(data)
+
+    def close(self) -> Path:
+        """Finishes the bag; returns its path."""
+        self._writer.close()
+        if self.single_file:
+            inner = self._dir / f"{self._dir.name}{_SUFFIX[self.storage]}"
+            inner.rename(self.path)
+            shutil.rmtree(self._dir)
+        return self.path
+
+
+class BagRecorder:
+    """A loop observer that writes the run as a ROS 2 bag.
+
+    Args:
+        path: the bag to write (must not exist).
+        config: the scenario's ``[bag]`` table.
+        storage: ``mcap`` or ``sqlite3`` (None: from the suffix, else MCAP).
+
+    Use: ``rec = BagRecorder(path, cfg)``, ``ClosedLoop(..., observers=[rec])``,
+    ``rec.attach(loop)`` before the first step, ``rec.close()`` after the run.
+    """
+
+    def __init__(self, path: Path, config: BagConfig, storage: str | None = None) -> None:
+        self.config = config
+        self.groups = set(config.topics)
+        self.writer = BagWriter(path, storage, config.compression)
+        self._loop = None
+        self._next_cam_s = 0.0
+        self._next_odom_s = 0.0
+        self._next_map_s = 0.0
+        self._batches = 0
+        self._map_len = -1
+        self._path_obj = None
+        self._cmd_t_s = 0.0
+        self._speed_mps = 0.0
+        self._cam_frame_id = "camera_optical"
+        self._inner_tap = None
+        self._cloud_stamp_s = None
+        #: wall time spent recording (s): conversion, encoding, rendering, writing
+        self.busy_s = 0.0
+
+    def on(self, topic: str) -> bool:
+        return _GROUP.get(topic) in self.groups
+
+    # -- wiring ----------------------------------------------------------------------------
+    def attach(self, loop: Any) -> None:
+        """Taps ``loop.autonomy`` and writes the static part (config, /tf_static)."""
+        self._loop = loop
+        a = loop.autonomy
+        self._inner_tap = a.tap
+        a.tap = self._tap
+        self.writer.write("/conesim/stack_config", 0.0, ros.string_msg(_config_json(loop)))
+        if self.on("/tf_static"):
+            self._write_tf_static(loop)
+        if self.on("/ground_truth/cones"):
+            self._write_truth_cones(0.0)
+
+    def _write_tf_static(self, loop: Any) -> None:
+        tfs = [ros.transform_stamped(0.0, "map", "odom", np.eye(4))]
+        T_base_from_lidar = _T_base_from_lidar(loop)
+        if T_base_from_lidar is not None:
+            tfs.append(ros.transform_stamped(0.0, "base_link", "velodyne", T_base_from_lidar))
+        if loop.camera is not None:
+            T_lidar_from_cam = np.linalg.inv(loop.camera.T_cam_from_lidar)
+            tfs.append(ros.transform_stamped(0.0, "velodyne", self._cam_frame_id, T_lidar_from_cam))
+        self.writer.write("/tf_static", 0.0, ros.tf_message(tfs))
+
+    # -- what the loop delivers -------------------------------------------------------------
+    def _tap(self, name: str, args: tuple) -> None:
+        if self._inner_tap is not None:
+            self._inner_tap(name, args)
+        t0 = time.perf_counter()
+        self._record_call(name, args)
+        self.busy_s += time.perf_counter() - t0
+
+    def _record_call(self, name: str, args: tuple) -> None:
+        now = float(self._loop.world.data.time)
+        if name == "command":
+            self._cmd_t_s, self._speed_mps = float(args[0]), float(args[1])
+            self._after_update(self._cmd_t_s)
+            return
+        if name in ("update", "on_detections"):
+            return
+        msg = args[0]
+        if isinstance(msg, PointCloud):
+            if self.on("/velodyne_points"):
+                self.writer.write(
+                    "/velodyne_points",
+                    now,
+                    ros.cloud_msg(msg.xyz_m, msg.intensity, msg.ring, msg.t_s),
+                )
+        elif isinstance(msg, WheelOdometry):
+            if self.on("/vehicle/wheel_odometry"):
+                self.writer.write(
+                    "/vehicle/wheel_odometry",
+                    now,
+                    ros.wheel_odometry(msg.t_s, msg.speed_mps, msg.steer_rad),
+                )
+        elif isinstance(msg, GnssFix):
+            if self.on("/gnss/fix"):
+                self.writer.write(
+                    "/gnss/fix", now, ros.navsat_fix(msg.t_s, msg.x_m, msg.y_m, msg.std_m)
+                )
+        elif isinstance(msg, PoseMeasurement):
+            vio = "vio" in self._loop.autonomy.inputs
+            topic = "/vio/odom" if vio else "/ground_truth/odom"
+            if self.on(topic):
+                p = msg.pose
+                speed = 0.0 if vio else float(self._loop.world.vehicle_speed_mps())
+                frame = "odom" if vio else "map"
+                self.writer.write(
+                    topic,
+                    now,
+                    ros.odometry(msg.t_s, frame, "base_link", p.x_m, p.y_m, p.yaw_rad, speed),
+                )
+
+    def _after_update(self, t_s: float) -> None:
+        """At ``command(t)``: the stack has updated at ``t``, physics has not moved."""
+        loop, a = self._loop, self._loop.autonomy
+        cfg = self.config
+        if (
+            loop.camera is not None
+            and cfg.camera_rate_hz > 0
+            and t_s >= self._next_cam_s - 1e-9
+            and self.on("/camera/camera_info")
+        ):
+            self._next_cam_s = (
+                math.floor(t_s * cfg.camera_rate_hz + 1e-6) + 1
+            ) / cfg.camera_rate_hz
+            self._write_camera(t_s)
+        if t_s >= self._next_odom_s - 1e-9:
+            self._next_odom_s = t_s + 1.0 / cfg.odom_rate_hz - 1e-9
+            self._write_odom(t_s)
+        if a.batches != self._batches:
+            self._batches = a.batches
+            if self.on("/cones/detections"):
+                xy = np.array([d.xy_base_m for d in a.last_detections]).reshape(-1, 2)
+                self.writer.write(
+                    "/cones/detections",
+                    t_s,
+                    ros.cone_markers(t_s, "base_link", "detections", xy, ["cone"] * len(xy)),
+                )
+        grew = len(a.cone_map) != self._map_len
+        if grew or t_s >= self._next_map_s - 1e-9:
+            self._next_map_s = t_s + 1.0 / cfg.map_rate_hz
+            self._map_len = len(a.cone_map)
+            if self.on("/cones/map"):
+                self._write_map(t_s)
+            if self.on("/ground_truth/cones"):
+                self._write_truth_cones(t_s)
+        if a.path is not self._path_obj:
+            self._path_obj = a.path
+            if self.on("/path"):
+                self.writer.write("/path", t_s, ros.path_msg(t_s, "map", a.path.xy_map_m))
+
+    def _write_odom(self, t_s: float) -> None:
+        loop, a = self._loop, self._loop.autonomy
+        p = a.pose
+        if self.on("/odom"):
+            self.writer.write(
+                "/odom",
+                t_s,
+                ros.odometry(t_s, "odom", "base_link", p.x_m, p.y_m, p.yaw_rad, self._speed_mps),
+            )
+        if self.on("/tf"):
+            tf = ros.transform_stamped(
+                t_s, "odom", "base_link", ros.pose2d_matrix(p.x_m, p.y_m, p.yaw_rad)
+            )
+            self.writer.write("/tf", t_s, ros.tf_message([tf]))
+        if self.on("/ground_truth/odom") and "pose_truth" not in a.inputs:
+            g = loop.world.vehicle_pose()
+            self.writer.write(
+                "/ground_truth/odom",
+                t_s,
+                ros.odometry(
+                    t_s,
+                    "map",
+                    "base_link",
+                    g.x_m,
+                    g.y_m,
+                    g.yaw_rad,
+                    float(loop.world.vehicle_speed_mps()),
+                ),
+            )
+
+    def _write_camera(self, t_s: float) -> None:
+        cfg = self.config
+        frame = self._loop.camera.snapshot(cfg.camera_downscale)
+        raw = cfg.image_format == "raw"
+        topic = "/camera/image_raw" if raw else "/camera/image_raw/compressed"
+        fid = self._cam_frame_id
+        self.writer.write(
+            topic, t_s, ros.image_msg(t_s, fid, frame.rgb, cfg.image_format, cfg.jpeg_quality)
+        )
+        self.writer.write(
+            "/camera/camera_info",
+            t_s,
+            ros.camera_info(t_s, fid, frame.K, frame.width_px, frame.height_px),
+        )
+
+    def _write_map(self, t_s: float) -> None:
+        a, ref = self._loop.autonomy, self._loop.referee
+        xy = a.cone_map.cones_xy_map_m
+        classes = ["cone"] * len(xy)
+        labels = ref.map_truth_index
+        if len(labels) == len(xy):
+            classes = ["false" if int(k) < 0 else "cone" for k in labels]
+        self.writer.write("/cones/map", t_s, ros.cone_markers(t_s, "map", "map", xy, classes))
+
+    def _write_truth_cones(self, t_s: float) -> None:
+        loop = self._loop
+        xy = loop.world.cone_positions_xyz_m()[:, :2]
+        hit = np.asarray(loop.referee.hit, bool)
+        classes = ["hit" if h else "truth" for h in hit]
+        self.writer.write(
+            "/ground_truth/cones", t_s, ros.cone_markers(t_s, "map", "truth", xy, classes)
+        )
+
+    # -- the observer ------------------------------------------------------------------------
+    def __call__(self, loop: Any) -> None:
+        """After each control period: the command the stack answered at its start, and
+        the finished scans a stack without LiDAR perception was not handed."""
+        t0 = time.perf_counter()
+        self._observe(loop)
+        self.busy_s += time.perf_counter() - t0
+
+    def _observe(self, loop: Any) -> None:
+        cloud = loop.latest_cloud
+        if (
+            loop.new_cloud
+            and cloud is not None
+            and "cloud" not in loop.autonomy.inputs
+            and self.on("/velodyne_points")
+            and cloud.stamp_s != self._cloud_stamp_s
+        ):
+            self._cloud_stamp_s = cloud.stamp_s
+            msg = ros.cloud_msg(cloud.xyz_m, cloud.intensity, cloud.ring, cloud.t_s)
+            self.writer.write("/velodyne_points", cloud.stamp_s, msg)
+        if self.on("/cmd"):
+            c = loop.last_command
+            self.writer.write(
+                "/cmd", self._cmd_t_s, ros.ackermann(self._cmd_t_s, c.steer_rad, c.speed_mps)
+            )
+
+    def close(self) -> Path:
+        """Finishes the bag; returns its path."""
+        if self._loop is not None and self._loop.autonomy.tap == self._tap:
+            self._loop.autonomy.tap = self._inner_tap
+        return self.writer.close()
+
+
+def _T_base_from_lidar(loop: Any) -> np.ndarray | None:
+    if loop.lidar is not None:
+        return np.asarray(loop.lidar.T_base_from_lidar)
+    return None
+
+
+def _config_json(loop: Any) -> str:
+    """The stack's configuration and the run's identity (a replay rebuilds the stack
+    from it)."""
+    return json.dumps(
+        {
+            "scenario": loop.scenario.name,
+            "seed": loop.seed,
+            "stack": json.loads(loop.scenario.stack_config().model_dump_json()),
+            "control_rate_hz": 1.0 / (loop.control_ticks * float(loop.world.model.opt.timestep)),
+        }
+    )

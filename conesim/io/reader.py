@@ -1,0 +1,587 @@
+"""A recorded bag (ROS 1 ``.bag``, ROS 2 MCAP or sqlite3) fed into the car's software.
+
+:func:`replay_bag` reads the bag in time order with rosbags' ``AnyReader`` and hands a
+fresh :class:`~conesim.stack.autonomy.Autonomy` what the loop would have: the
+estimator's streams as they arrive, each scan, and an ``update`` at every period of the
+stack's update clock (a message is delivered before the update at its bag time, as the
+loop does). The camera is a :class:`BagImageSource`: the windows the stack asks for are
+cut out of the image nearest in time to the update; a scan with no image within
+``image_tolerance_s`` is not processed (counted in :attr:`ReplayResult.scans_skipped`).
+
+What a topic carries, which point fields hold what, and the frames come from a
+:class:`~conesim.io.mapping.TopicMap`; extrinsics from the bag's ``/tf_static`` or the
+mapping file. Anything missing or malformed raises :class:`BagError` with one line that
+names the topic and field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from conesim.io import ros
+from conesim.io.mapping import TopicMap
+from conesim.msgs import CameraFrame, GnssFix, PointCloud, Pose2D, PoseMeasurement, WheelOdometry
+from conesim.stack.autonomy import Autonomy
+from conesim.stack.config import StackConfig
+
+DEFAULT_UPDATE_RATE_HZ = 50.0
+_POSE_TYPES = (
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/PoseStamped",
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+)
+_IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+
+
+class BagError(ValueError):
+    """A bag the replay cannot use; the message names the topic and field."""
+
+
+# -- opening -------------------------------------------------------------------------------
+class Bag:
+    """An open bag: its connections by topic and a time-ordered message iterator.
+
+    Raises:
+        BagError: the path is missing or the bag cannot be opened (truncated, not a bag).
+    """
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.highlevel import AnyReader
+
+        self.path = Path(path)
+        if not self.path.exists():
+            raise BagError(f"{self.path}: no such bag")
+        paths = (
+            sorted(self.path.glob("*.bag"))
+            if self.path.is_dir() and not (self.path / "metadata.yaml").exists()
+            else [self.path]
+        )
+        try:
+            self.reader = AnyReader(paths, default_typestore=ros.typestore())
+            self.reader.open()
+        except Exception as e:  # rosbags raises its own and struct/IO errors on bad files
+            raise BagError(f"{self.path}: cannot open the bag ({_why(e)}; truncated?)") from None
+        self.topics: dict[str, Any] = {}
+        for c in self.reader.connections:
+            self.topics.setdefault(c.topic, c)
+        self.start_s = self.reader.start_time * 1e-9
+        self.end_s = self.reader.end_time * 1e-9
+
+    def close(self) -> None:
+        self.reader.close()
+
+    def connection(self, topic: str, types: tuple[str, ...], what: str, required: bool = True):
+        """The connection of ``topic`` (None if absent and not required).
+
+        Raises:
+            BagError: absent and required, or of another type.
+        """
+        c = self.topics.get(topic) if topic else None
+        if c is None:
+            if required:
+                have = ", ".join(sorted(self.topics)) or "none"
+                raise BagError(
+                    f"topic {topic or '(unset)'!r} ({what}) is not in {self.path} (topics: {have})"
+                )
+            return None
+        if c.msgtype not in types:
+            raise BagError(f"topic {topic}: type {c.msgtype}, {what} needs {' or '.join(types)}")
+        return c
+
+    def messages(self, connections: list) -> Iterator[tuple[Any, float, Any]]:
+        """``(connection, bag time s, message)`` in bag time order.
+
+        Raises:
+            BagError: a message does not decode (the bag is truncated or corrupt).
+        """
+        it = self.reader.messages(connections=[c for c in connections if c is not None])
+        while True:
+            try:
+                conn, t_ns, raw = next(it)
+            except StopIteration:
+                return
+            except Exception as e:
+                raise BagError(f"{self.path}: cannot read on ({_why(e)}; truncated?)") from None
+            try:
+                msg = self.reader.deserialize(raw, conn.msgtype)
+            except Exception as e:
+                raise BagError(
+                    f"topic {conn.topic}: a {conn.msgtype} does not decode ({_why(e)})"
+                ) from None
+            yield conn, t_ns * 1e-9, msg
+
+
+def _why(e: Exception) -> str:
+    text = str(e).splitlines()[0] if str(e) else ""
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+# -- transforms ------------------------------------------------------------------------------
+class TfTree:
+    """Static transforms ``parent -> child`` and lookups along the tree."""
+
+    def __init__(self) -> None:
+        self.parent: dict[str, tuple[str, np.ndarray]] = {}
+
+    def add(self, msg) -> None:
+        for t in msg.transforms:
+            self.parent[t.child_frame_id.lstrip("/")] = (
+                t.header.frame_id.lstrip("/"),
+                ros.matrix_from_transform(t.transform),
+            )
+
+    def _to_root(self, frame: str) -> tuple[list[str], list[np.ndarray]]:
+        """The frames from ``frame`` up to its root, and ``T_ancestor_from_frame`` of each."""
+        chain, mats = [frame], [np.eye(4)]
+        while chain[-1] in self.parent and len(chain) < 64:
+            p, M = self.parent[chain[-1]]
+            chain.append(p)
+            mats.append(M @ mats[-1])
+        return chain, mats
+
+    def lookup(self, parent: str, child: str) -> np.ndarray | None:
+        """4x4 ``T_parent_from_child``, or None when the two are not connected."""
+        pc, pm = self._to_root(parent)
+        cc, cm = self._to_root(child)
+        common = next((f for f in cc if f in pc), None)
+        if common is None:
+            return None
+        T_common_from_child = cm[cc.index(common)]
+        T_common_from_parent = pm[pc.index(common)]
+        return np.linalg.inv(T_common_from_parent) @ T_common_from_child
+
+
+# -- the camera --------------------------------------------------------------------------
+class BagImageSource:
+    """The camera of a bag, as :class:`~conesim.msgs.ImageSource`: the windows are cut
+    out of the full image nearest to :attr:`now_s` (the replay sets it before each
+    update). Images are read by their own iterator, a little ahead of the replay."""
+
+    def __init__(
+        self,
+        images: Iterator[tuple[float, Any]],
+        K,
+        T_cam_from_lidar,
+        width,
+        height,
+        tolerance_s: float,
+    ) -> None:
+        self.K, self.T_cam_from_lidar = np.asarray(K, dtype=np.float64), T_cam_from_lidar
+        self.width_px, self.height_px = int(width), int(height)
+        self.tolerance_s = tolerance_s
+        self.now_s = 0.0
+        self.images_used = 0
+        self.last_rgb: np.ndarray | None = None
+        self.last_t_s: float | None = None
+        self._it = images
+        self._buf: deque[tuple[float, Any]] = deque()
+        self._done = False
+        self._decoded: tuple[float, np.ndarray] | None = None
+
+    def _fill(self, until_s: float) -> None:
+        while not self._done and (not self._buf or self._buf[-1][0] <= until_s):
+            nxt = next(self._it, None)
+            if nxt is None:
+                self._done = True
+            else:
+                self._buf.append(nxt)
+
+    def nearest(self, t_s: float) -> tuple[float, Any] | None:
+        """The image (stamp, message) nearest ``t_s`` within the tolerance, or None."""
+        self._fill(t_s + self.tolerance_s)
+        while len(self._buf) > 1 and self._buf[1][0] <= t_s:
+            self._buf.popleft()
+        best = min(self._buf, key=lambda im: abs(im[0] - t_s), default=None)
+        if best is None or abs(best[0] - t_s) > self.tolerance_s + 1e-9:
+            return None
+        return best
+
+    def _rgb(self) -> tuple[float, np.ndarray]:
+        im = self.nearest(self.now_s)
+        if im is None:
+            raise BagError(f"no camera image within {self.tolerance_s} s of t = {self.now_s:.3f} s")
+        if self._decoded is None or self._decoded[0] != im[0]:
+            try:
+                rgb = ros.decode_image(im[1])
+            except ValueError as e:
+                raise BagError(f"camera image at t = {im[0]:.3f} s: {e}") from None
+            if rgb.shape[1] != self.width_px or rgb.shape[0] != self.height_px:
+                raise BagError(
+                    f"camera image at t = {im[0]:.3f} s: {rgb.shape[1]} x {rgb.shape[0]} px, "
+                    f"camera_info says {self.width_px} x {self.height_px}"
+                )
+            self._decoded = (im[0], rgb)
+            self.images_used += 1
+        self.last_t_s, self.last_rgb = self._decoded
+        return self._decoded
+
+    def windows(self, boxes_px: np.ndarray) -> list[CameraFrame]:
+        t_s, rgb = self._rgb()
+        out = []
+        for box in np.asarray(boxes_px, dtype=np.int64).reshape(-1, 4):
+            u0, v0, u1, v1 = (int(x) for x in box)
+            u0, u1 = max(u0, 0), min(u1, self.width_px)
+            v0, v1 = max(v0, 0), min(v1, self.height_px)
+            u1, v1 = max(u1, u0), max(v1, v0)
+            out.append(
+                CameraFrame(
+                    rgb=rgb[v0:v1, u0:u1].copy(),
+                    K=self.K.copy(),
+                    T_cam_from_lidar=np.array(self.T_cam_from_lidar),
+                    t_s=t_s,
+                    width_px=self.width_px,
+                    height_px=self.height_px,
+                    window_px=(u0, v0, u1, v1),
+                )
+            )
+        return out
+
+
+# -- messages ----------------------------------------------------------------------------
+def to_cloud(msg, topic: str, m: TopicMap, T_base_from_lidar: np.ndarray) -> PointCloud:
+    """A ``PointCloud2`` as the stack's :class:`~conesim.msgs.PointCloud`.
+
+    Raises:
+        BagError: a mapped field is missing or the data is short.
+    """
+    f = m.cloud
+    want = [f.x, f.y, f.z, f.intensity] + [k for k in (f.ring, f.time) if k]
+    try:
+        cols = ros.cloud_array(msg, want)
+    except KeyError as e:
+        have = " ".join(fl.name for fl in msg.fields)
+        raise BagError(
+            f"topic {topic}: no field {e.args[0]!r} (fields: {have}; map them in [cloud])"
+        ) from None
+    except ValueError as e:
+        raise BagError(f"topic {topic}: field data: {e}") from None
+    xyz = np.column_stack([cols[f.x], cols[f.y], cols[f.z]]).astype(np.float32)
+    ok = np.isfinite(xyz).all(axis=1)
+    inten = np.clip(np.rint(cols[f.intensity].astype(np.float64) * f.intensity_scale), 0, 255)
+    stamp = ros.stamp_s(msg.header.stamp)
+    if f.time:
+        t = cols[f.time].astype(np.float64) * f.time_scale
+        t_s = stamp + t if f.time_base == "relative" else t
+    else:
+        t_s = np.full(len(xyz), stamp)
+    ring = cols[f.ring].astype(np.uint8) if f.ring else np.zeros(len(xyz), np.uint8)
+    return PointCloud(
+        xyz_m=xyz[ok],
+        intensity=inten[ok].astype(np.uint8),
+        ring=ring[ok],
+        t_s=t_s[ok],
+        stamp_s=float(t_s.max()) if len(t_s) else stamp,
+        T_base_from_lidar=T_base_from_lidar,
+    )
+
+
+def to_pose(msg, msgtype: str) -> PoseMeasurement:
+    """An Odometry / PoseStamped / PoseWithCovarianceStamped as a planar pose."""
+    p = msg.pose.pose if msgtype != "geometry_msgs/msg/PoseStamped" else msg.pose
+    t = ros.stamp_s(msg.header.stamp)
+    return PoseMeasurement(Pose2D(p.position.x, p.position.y, ros.yaw_of(p.orientation), t), t)
+
+
+def to_wheel(msg, topic: str) -> WheelOdometry:
+    names = list(msg.name)
+    try:
+        steer = float(msg.position[names.index(ros.STEERING_JOINT)])
+        speed = float(msg.velocity[names.index(ros.WHEEL_JOINT)])
+    except (ValueError, IndexError):
+        raise BagError(
+            f"topic {topic}: joints {names}; needs {ros.STEERING_JOINT!r} (position) and "
+            f"{ros.WHEEL_JOINT!r} (velocity)"
+        ) from None
+    return WheelOdometry(speed_mps=speed, steer_rad=steer, t_s=ros.stamp_s(msg.header.stamp))
+
+
+def to_fix(msg, origin) -> GnssFix:
+    x, y = ros.latlon_to_xy(msg.latitude, msg.longitude, origin)
+    std = math.sqrt(max(float(msg.position_covariance[0]), 0.0))
+    return GnssFix(x_m=x, y_m=y, std_m=std, t_s=ros.stamp_s(msg.header.stamp))
+
+
+# -- the replay ----------------------------------------------------------------------------
+@dataclass
+class ScanRecord:
+    """What the stack made of one scan."""
+
+    t_s: float
+    n_points: int
+    boxes_px: np.ndarray
+    accepted: np.ndarray
+    detections: list[dict[str, float]]
+
+
+@dataclass
+class ReplayResult:
+    """A finished replay: the stack's final state and what it did per scan."""
+
+    autonomy: Autonomy
+    scans: list[ScanRecord] = field(default_factory=list)
+    est_traj: list[tuple[float, float, float, float]] = field(default_factory=list)
+    truth_traj: list[tuple[float, float, float, float]] = field(default_factory=list)
+    truth_cones_xy_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    scans_skipped: int = 0
+    images_used: int = 0
+    bag_duration_s: float = 0.0
+    wall_s: float = 0.0
+    source: dict[str, Any] = field(default_factory=dict)
+    #: the camera image behind the scan with the most accepted candidates
+    best_image: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+
+def stack_config_of(bag: Bag, m: TopicMap) -> tuple[StackConfig | None, dict[str, Any]]:
+    """The stack configuration a conesim run stored in the bag, if any."""
+    c = bag.topics.get(m.topics.stack_config)
+    if c is None or c.msgtype != "std_msgs/msg/String":
+        return None, {}
+    for _, _, msg in bag.messages([c]):
+        meta = json.loads(msg.data)
+        return StackConfig.model_validate(meta["stack"]), meta
+    return None, {}
+
+
+class _Replayer:
+    def __init__(self, bag: Bag, m: TopicMap, config: StackConfig, meta: dict[str, Any]) -> None:
+        self.bag, self.m = bag, m
+        if config.perception.source != "full":
+            config = config.model_copy(
+                update={"perception": config.perception.model_copy(update={"source": "full"})}
+            )
+        self.config = config
+        rate = m.replay.update_rate_hz or meta.get("control_rate_hz") or DEFAULT_UPDATE_RATE_HZ
+        self.period_s = 1.0 / float(rate)
+        self.origin = m.replay.gnss_origin or ros.GNSS_ORIGIN
+        t = m.topics
+        self.c_cloud = bag.connection(t.cloud, ("sensor_msgs/msg/PointCloud2",), "[topics] cloud")
+        image = t.image or next(
+            (x for x in ("/camera/image_raw/compressed", "/camera/image_raw") if x in bag.topics),
+            "/camera/image_raw/compressed",
+        )
+        self.c_image = bag.connection(image, _IMAGE_TYPES, "[topics] image")
+        self.c_info = bag.connection(
+            t.camera_info,
+            ("sensor_msgs/msg/CameraInfo",),
+            "[topics] camera_info",
+            required=m.camera.K is None,
+        )
+        self.c_tf = bag.connection(
+            t.tf_static, ("tf2_msgs/msg/TFMessage",), "[topics] tf_static", required=False
+        )
+
+    # -- setup: extrinsics and intrinsics from the first messages -----------------------------
+    def _first(self, conn):
+        for _, t_s, msg in self.bag.messages([conn]):
+            return t_s, msg
+        raise BagError(f"topic {conn.topic}: no messages")
+
+    def camera(self) -> tuple[np.ndarray, int, int, str]:
+        """K, width, height and the camera frame."""
+        _, img = self._first(self.c_image)
+        frame = self.m.frames.camera or img.header.frame_id.lstrip("/")
+        if self.m.camera.K is not None:
+            K = np.asarray(self.m.camera.K, dtype=np.float64)
+            try:
+                rgb = ros.decode_image(img)
+            except ValueError as e:
+                raise BagError(f"topic {self.c_image.topic}: {e}") from None
+            return K, rgb.shape[1], rgb.shape[0], frame
+        _, info = self._first(self.c_info)
+        K = np.asarray(info.k, dtype=np.float64).reshape(3, 3)
+        if not np.isfinite(K).all() or K[0, 0] <= 0:
+            raise BagError(f"topic {self.c_info.topic}: field k holds no intrinsics")
+        return K, int(info.width), int(info.height), frame
+
+    def extrinsics(self, lidar_frame: str, cam_frame: str) -> tuple[np.ndarray, np.ndarray]:
+        tree = TfTree()
+        if self.c_tf is not None:
+            for _, _, msg in self.bag.messages([self.c_tf]):
+                tree.add(msg)
+        base = self.m.frames.base
+        ex = self.m.extrinsics
+        T_bl = tree.lookup(base, lidar_frame)
+        if T_bl is None:
+            if ex.base_from_lidar is None:
+                raise BagError(
+                    f"topic {self.m.topics.tf_static}: no transform {base} -> {lidar_frame} "
+                    "(add [extrinsics] base_from_lidar)"
+                )
+            T_bl = ex.base_from_lidar.as_matrix()
+        T_lc = tree.lookup(lidar_frame, cam_frame)
+        if T_lc is None:
+            if ex.lidar_from_camera is None:
+                raise BagError(
+                    f"topic {self.m.topics.tf_static}: no transform {lidar_frame} -> {cam_frame} "
+                    "(add [extrinsics] lidar_from_camera)"
+                )
+            T_lc = ex.lidar_from_camera.as_matrix()
+        return T_bl, np.linalg.inv(T_lc)
+
+    def estimator_connections(self, inputs: frozenset[str]) -> dict[str, Any]:
+        t = self.m.topics
+        need = {
+            "pose_truth": (t.pose, _POSE_TYPES, "[topics] pose"),
+            "vio": (t.vio, _POSE_TYPES, "[topics] vio"),
+            "encoders": (
+                t.wheel_odometry,
+                ("sensor_msgs/msg/JointState",),
+                "[topics] wheel_odometry",
+            ),
+            "gnss": (t.gnss, ("sensor_msgs/msg/NavSatFix",), "[topics] gnss"),
+        }
+        out = {}
+        for name in sorted(inputs & need.keys()):
+            topic, types, what = need[name]
+            out[name] = self.bag.connection(topic, types, f"{what}, for the estimator's {name!r}")
+        return out
+
+
+def replay_bag(
+    path: Path,
+    m: TopicMap,
+    config: StackConfig | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> ReplayResult:
+    """Runs a fresh stack on a bag.
+
+    Args:
+        path: the bag (a ``.bag`` file or a folder of them, a rosbag2 folder, an
+            ``.mcap`` or ``.db3`` file).
+        m: the topic mapping.
+        config: the stack's configuration (None: the one a conesim run stored in the bag,
+            else the defaults); perception always runs on the bag's clouds and images.
+        progress: called with ``(bag time done, bag duration)`` (s).
+
+    Raises:
+        BagError: a topic, field or transform is missing or malformed.
+    """
+    bag = Bag(path)
+    try:
+        return _replay(bag, m, config, progress)
+    finally:
+        bag.close()
+
+
+def _replay(bag: Bag, m: TopicMap, config: StackConfig | None, progress) -> ReplayResult:
+    stored, meta = stack_config_of(bag, m)
+    r = _Replayer(bag, m, config or stored or StackConfig(), meta)
+    K, w, h, cam_frame = r.camera()
+    _, first_cloud = r._first(r.c_cloud)
+    lidar_frame = m.frames.lidar or first_cloud.header.frame_id.lstrip("/")
+    T_bl, T_cl = r.extrinsics(lidar_frame, cam_frame)
+    images = ((ros.stamp_s(msg.header.stamp), msg) for _, _, msg in bag.messages([r.c_image]))
+    source = BagImageSource(images, K, T_cl, w, h, m.replay.image_tolerance_s)
+    autonomy = Autonomy(r.config, source)
+    est = r.estimator_connections(autonomy.estimator.inputs)
+    by_conn = {id(c): name for name, c in est.items()}
+    truth = bag.topics.get("/ground_truth/odom")
+    truth_cones = bag.topics.get("/ground_truth/cones")
+    extra = [c for c in (truth, truth_cones) if c is not None and c not in est.values()]
+    res = ReplayResult(autonomy=autonomy, bag_duration_s=bag.end_s - bag.start_s)
+    res.source = {
+        "bag": str(bag.path),
+        "stored_config": stored is not None,
+        **{k: v for k, v in meta.items() if k != "stack"},
+    }
+    t0_wall = time.perf_counter()
+    period = r.period_s
+    k0 = math.ceil(bag.start_s / period - 1e-6)
+    k = k0
+    pending_cloud = None
+
+    def update(t_s: float) -> None:
+        nonlocal pending_cloud
+        source.now_s = t_s
+        cloud, pending_cloud = pending_cloud, None
+        if cloud is not None:
+            autonomy.on_cloud(cloud)
+        pose = autonomy.update(t_s)
+        res.est_traj.append((t_s, pose.x_m, pose.y_m, pose.yaw_rad))
+        if cloud is not None:
+            _record_scan(res, autonomy, source, len(cloud.xyz_m))
+
+    conns = [r.c_cloud, *est.values(), *extra]
+    for conn, t_s, msg in bag.messages(conns):
+        while (k * period) < t_s - 1e-6:
+            update(k * period)
+            k += 1
+            if progress is not None and k % 25 == 0:
+                progress(k * period - bag.start_s, res.bag_duration_s)
+        if conn is r.c_cloud:
+            t_next = k * period
+            if source.nearest(t_next) is None:
+                res.scans_skipped += 1
+                continue
+            pending_cloud = to_cloud(msg, conn.topic, m, T_bl)
+        elif id(conn) in by_conn:
+            _deliver(autonomy, by_conn[id(conn)], msg, conn, r.origin)
+        if conn is truth or conn is truth_cones:
+            _on_truth(res, conn, t_s, msg)
+    update(k * period)
+    res.wall_s = time.perf_counter() - t0_wall
+    res.images_used = source.images_used
+    if progress is not None:
+        progress(res.bag_duration_s, res.bag_duration_s)
+    return res
+
+
+def _on_truth(res: ReplayResult, conn, t_s: float, msg) -> None:
+    """Keeps what a conesim bag says of the truth (for the plots)."""
+    if conn.msgtype == "nav_msgs/msg/Odometry":
+        p = to_pose(msg, conn.msgtype).pose
+        res.truth_traj.append((t_s, p.x_m, p.y_m, p.yaw_rad))
+    else:
+        xy = [(mk.pose.position.x, mk.pose.position.y) for mk in msg.markers if mk.action == 0]
+        res.truth_cones_xy_m = np.array(xy).reshape(-1, 2)
+
+
+def _deliver(autonomy: Autonomy, name: str, msg, conn, origin) -> None:
+    if name in ("pose_truth", "vio"):
+        autonomy.on_pose(to_pose(msg, conn.msgtype))
+    elif name == "encoders":
+        autonomy.on_odometry(to_wheel(msg, conn.topic))
+    elif name == "gnss":
+        autonomy.on_fix(to_fix(msg, origin))
+
+
+def _record_scan(
+    res: ReplayResult, autonomy: Autonomy, source: BagImageSource, n_points: int
+) -> None:
+    dbg = autonomy.perception_debug
+    accepted = np.asarray(dbg.accepted, bool)
+    dets = [
+        {
+            "x_base_m": float(d.xy_base_m[0]),
+            "y_base_m": float(d.xy_base_m[1]),
+            "score": float(d.score),
+            "range_m": float(d.range_m),
+        }
+        for d in autonomy.last_detections
+    ]
+    res.scans.append(
+        ScanRecord(
+            float(dbg.t_s), n_points, np.asarray(dbg.boxes_px).reshape(-1, 4), accepted, dets
+        )
+    )
+    n = int(accepted.sum())
+    if (
+        source.last_rgb is not None
+        and n > 0
+        and (res.best_image is None or n > int(res.best_image[3].sum()))
+    ):
+        res.best_image = (
+            float(source.last_t_s),
+            source.last_rgb,
+            np.asarray(dbg.boxes_px).reshape(-1, 4),
+            accepted,
+        )
