@@ -168,6 +168,7 @@ class BagImageSource:
 
     def __init__(
         self,
+        topic: str,
         images: Iterator[tuple[float, Any]],
         K,
         T_cam_from_lidar,
@@ -178,6 +179,7 @@ class BagImageSource:
         self.K, self.T_cam_from_lidar = np.asarray(K, dtype=np.float64), T_cam_from_lidar
         self.width_px, self.height_px = int(width), int(height)
         self.tolerance_s = tolerance_s
+        self.topic = topic
         self.now_s = 0.0
         self.images_used = 0
         self.last_rgb: np.ndarray | None = None
@@ -213,10 +215,11 @@ class BagImageSource:
             try:
                 rgb = ros.decode_image(im[1])
             except ValueError as e:
-                raise BagError(f"camera image at t = {im[0]:.3f} s: {e}") from None
+                raise BagError(f"topic {self.topic}: image at t = {im[0]:.3f} s: {e}") from None
             if rgb.shape[1] != self.width_px or rgb.shape[0] != self.height_px:
                 raise BagError(
-                    f"camera image at t = {im[0]:.3f} s: {rgb.shape[1]} x {rgb.shape[0]} px, "
+                    f"topic {self.topic}: image at t = {im[0]:.3f} s: "
+                    f"{rgb.shape[1]} x {rgb.shape[0]} px, "
                     f"camera_info says {self.width_px} x {self.height_px}"
                 )
             self._decoded = (im[0], rgb)
@@ -389,17 +392,25 @@ class _Replayer:
         """K, width, height and the camera frame."""
         _, img = self._first(self.c_image)
         frame = self.m.frames.camera or img.header.frame_id.lstrip("/")
+        try:
+            rgb = ros.decode_image(img)
+        except ValueError as e:
+            raise BagError(f"topic {self.c_image.topic}: {e}") from None
         if self.m.camera.K is not None:
             K = np.asarray(self.m.camera.K, dtype=np.float64)
-            try:
-                rgb = ros.decode_image(img)
-            except ValueError as e:
-                raise BagError(f"topic {self.c_image.topic}: {e}") from None
+            if K.shape != (3, 3):
+                raise BagError("mapping [camera] K: must be 3 x 3")
             return K, rgb.shape[1], rgb.shape[0], frame
         _, info = self._first(self.c_info)
-        K = np.asarray(info.k, dtype=np.float64).reshape(3, 3)
+        k = info.k if hasattr(info, "k") else info.K  # ROS 2 k, ROS 1 K
+        K = np.asarray(k, dtype=np.float64).reshape(3, 3)
         if not np.isfinite(K).all() or K[0, 0] <= 0:
             raise BagError(f"topic {self.c_info.topic}: field k holds no intrinsics")
+        if (rgb.shape[1], rgb.shape[0]) != (int(info.width), int(info.height)):
+            raise BagError(
+                f"topic {self.c_image.topic}: images of {rgb.shape[1]} x {rgb.shape[0]} px, "
+                f"{self.c_info.topic} says {info.width} x {info.height}"
+            )
         return K, int(info.width), int(info.height), frame
 
     def extrinsics(self, lidar_frame: str, cam_frame: str) -> tuple[np.ndarray, np.ndarray]:
@@ -480,7 +491,7 @@ def _replay(bag: Bag, m: TopicMap, config: StackConfig | None, progress) -> Repl
     lidar_frame = m.frames.lidar or first_cloud.header.frame_id.lstrip("/")
     T_bl, T_cl = r.extrinsics(lidar_frame, cam_frame)
     images = ((ros.stamp_s(msg.header.stamp), msg) for _, _, msg in bag.messages([r.c_image]))
-    source = BagImageSource(images, K, T_cl, w, h, m.replay.image_tolerance_s)
+    source = BagImageSource(r.c_image.topic, images, K, T_cl, w, h, m.replay.image_tolerance_s)
     autonomy = Autonomy(r.config, source)
     est = r.estimator_connections(autonomy.estimator.inputs)
     by_conn = {id(c): name for name, c in est.items()}
