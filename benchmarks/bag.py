@@ -52,8 +52,12 @@ def main() -> None:
     ap.add_argument("--scenario", default="slalom_10")
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--camera-rate-hz", type=float, default=None, help="override [bag]")
     args = ap.parse_args()
     scenario, path = load(args.scenario)
+    if args.camera_rate_hz is not None:
+        bag_cfg = scenario.bag.model_copy(update={"camera_rate_hz": args.camera_rate_hz})
+        scenario = scenario.model_copy(update={"bag": bag_cfg})
     tmp = Path(tempfile.mkdtemp(prefix="conesim_bag_bench_"))
     plain, with_bag, busy = [], [], []
     rec = result = None

@@ -16,7 +16,7 @@ from conesim.cli import main
 )
 def test_run_with_bag_then_replay(tmp_path, name, storage):
     bag = tmp_path / name
-    args = ["run", "slalom_2", "--duration", "0.5", "--out", str(tmp_path / "run"), "--quiet"]
+    args = ["run", "slalom_2", "--duration", "1.1", "--out", str(tmp_path / "run"), "--quiet"]
     assert main([*args, "--bag", str(bag), *storage]) == 0
     if bag.is_dir():  # a rosbag2 folder that ros2 bag reads
         assert (bag / "metadata.yaml").exists()
@@ -28,7 +28,9 @@ def test_run_with_bag_then_replay(tmp_path, name, storage):
     out = tmp_path / "replay"
     assert main(["replay", str(bag), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "replay.json").read_text())
-    assert summary["scans"] >= 2 and summary["stored_config"] is True
+    # [bag] camera_rate_hz = 2: frames at 0, 0.5 and 1.0 s; the scans at 0.5 and 1.0 s
+    # have one, the others are skipped
+    assert summary["scans"] == 2 and summary["stored_config"] is True
     for f in ("map.png", "timeline.png"):
         assert (out / f).stat().st_size > 1000
 
