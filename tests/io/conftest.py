@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conesim.scenario import REPO_ROOT, load_scenario
+from conesim.scenario import REPO_ROOT, load_scenario, with_overrides
 
 SIM_S = 2.5
 
@@ -42,22 +42,22 @@ class RecordedRun:
     path_xy_m: np.ndarray
 
 
-def lossless_scenario(tmp: Path) -> Path:
-    text = (REPO_ROOT / "scenarios" / "slalom_2.toml").read_text() + LOSSLESS
-    f = tmp / "slalom_2_lossless.toml"
+def lossless_scenario(tmp: Path, name: str = "slalom_2") -> Path:
+    text = (REPO_ROOT / "scenarios" / f"{name}.toml").read_text() + LOSSLESS
+    f = tmp / f"{name}_lossless.toml"
     f.write_text(text)
     return f
 
 
-@pytest.fixture(scope="session")
-def recorded_run(tmp_path_factory) -> RecordedRun:
-    """slalom_2, lossless, :data:`SIM_S` of sim, recorded with :class:`BagRecorder`."""
+def record(tmp: Path, name: str, sim_s: float = SIM_S) -> RecordedRun:
+    """Scenario ``name`` made lossless, full perception, ``sim_s`` of sim, recorded with
+    :class:`~conesim.io.bag.BagRecorder`."""
     from conesim.io.bag import BagRecorder
     from conesim.loop import ClosedLoop
 
-    tmp = tmp_path_factory.mktemp("bag")
-    scenario, path = load_scenario(str(lossless_scenario(tmp)))
-    rec = BagRecorder(tmp / "run.mcap", scenario.bag)
+    scenario, path = load_scenario(str(lossless_scenario(tmp, name)))
+    scenario = with_overrides(scenario, path, perception="full")
+    rec = BagRecorder(tmp / f"{name}.mcap", scenario.bag)
     batches = []
 
     def watch(loop) -> None:
@@ -71,7 +71,7 @@ def recorded_run(tmp_path_factory) -> RecordedRun:
     watch.batches = 0
     loop = ClosedLoop(scenario, path, observers=[rec, watch])
     rec.attach(loop)
-    loop.run(SIM_S)
+    loop.run(sim_s)
     bag = rec.close()
     return RecordedRun(
         bag=bag,
@@ -80,3 +80,15 @@ def recorded_run(tmp_path_factory) -> RecordedRun:
         map_xy_m=loop.autonomy.cone_map.cones_xy_map_m.copy(),
         path_xy_m=loop.autonomy.path.xy_map_m.copy(),
     )
+
+
+@pytest.fixture(scope="session")
+def recorded_run(tmp_path_factory) -> RecordedRun:
+    """slalom_2 (ground-truth pose), lossless, :data:`SIM_S` of sim."""
+    return record(tmp_path_factory.mktemp("bag"), "slalom_2")
+
+
+@pytest.fixture(scope="session")
+def recorded_gnss_run(tmp_path_factory) -> RecordedRun:
+    """slalom_2_gnss (encoders + GNSS into the EKF) with full perception, lossless."""
+    return record(tmp_path_factory.mktemp("bag_gnss"), "slalom_2_gnss")

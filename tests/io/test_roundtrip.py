@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections import Counter
 
 import numpy as np
+import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -27,7 +28,11 @@ def read_ros2_messages(path: str, topics: list[str] | None = None):
         yield from reader.iter_decoded_messages(topics=topics)
 
 
-def test_replay_gives_the_closed_loops_detections_map_and_path(recorded_run):
+@pytest.mark.parametrize("run", ["recorded_run", "recorded_gnss_run"])
+def test_replay_gives_the_closed_loops_detections_map_and_path(run, request):
+    """Ground-truth pose (from /ground_truth/odom), and the GNSS EKF on
+    /vehicle/wheel_odometry and /gnss/fix (lat/lon and back: ~1e-9 m)."""
+    recorded_run = request.getfixturevalue(run)
     res = replay_bag(recorded_run.bag, TopicMap())
     assert res.scans_skipped == 0
     loop_batches = recorded_run.batches[1:]  # [0]: the empty batch of the first update
