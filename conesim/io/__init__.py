@@ -5,6 +5,7 @@ the messages, the simulator and the scenario; the stack never imports this packa
 - :mod:`conesim.io.ros`: conesim messages as ROS 2 messages and back.
 - :mod:`conesim.io.bag`: :class:`~conesim.io.bag.BagRecorder`, the loop observer of
   ``conesim run --bag``.
-- :mod:`conesim.io.reader`: a recorded bag (ROS 1 or ROS 2) as the stack's messages, with
+- :mod:`conesim.io.inputs`, :mod:`conesim.io.mapping`, :mod:`conesim.io.reader`: a recorded
+  bag (ROS 1 or ROS 2) replayed into the stack, with
   a topic mapping file for bags from real drivers.
 """

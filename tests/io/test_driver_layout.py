@@ -16,8 +16,9 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from conesim.io import ros
+from conesim.io.inputs import TfTree
 from conesim.io.mapping import load_topic_map
-from conesim.io.reader import TfTree, replay_bag
+from conesim.io.reader import replay_bag
 
 ROS1 = get_typestore(Stores.ROS1_NOETIC)
 # rosbags' Noetic store has no tf2_msgs

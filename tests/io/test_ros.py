@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from conesim.io import ros
+from conesim.io.inputs import TfTree
 from conesim.io.mapping import Extrinsic
-from conesim.io.reader import TfTree
 
 
 def test_latlon_round_trip_and_scale():
