@@ -35,8 +35,9 @@ from conesim.loop import ClosedLoop  # noqa: E402
 
 
 def run_once(scenario, path, duration: float, bag: Path | None):
-    """Wall time of one closed-loop run (construction included), and the recorder."""
-    t0 = time.perf_counter()
+    """Wall and CPU time (this process, all its threads: Mesa renders on several) of one
+    closed-loop run (construction included), and the recorder."""
+    t0, c0 = time.perf_counter(), time.process_time()
     rec = BagRecorder(bag, scenario.bag) if bag is not None else None
     loop = ClosedLoop(scenario, path, observers=[rec] if rec else [], sensors=None)
     if rec is not None:
@@ -44,7 +45,7 @@ def run_once(scenario, path, duration: float, bag: Path | None):
     result = loop.run(duration)
     if rec is not None:
         rec.close()
-    return time.perf_counter() - t0, result, rec
+    return (time.perf_counter() - t0, time.process_time() - c0), result, rec
 
 
 def main() -> None:
@@ -59,29 +60,35 @@ def main() -> None:
         bag_cfg = scenario.bag.model_copy(update={"camera_rate_hz": args.camera_rate_hz})
         scenario = scenario.model_copy(update={"bag": bag_cfg})
     tmp = Path(tempfile.mkdtemp(prefix="conesim_bag_bench_"))
-    plain, with_bag, busy = [], [], []
+    plain, with_bag, busy, cpu_plain, cpu_bag = [], [], [], [], []
     rec = result = None
     bag = tmp / "run.mcap"
     try:
         for i in range(args.rounds):
-            w, result, _ = run_once(scenario, path, args.duration, None)
+            (w, c), result, _ = run_once(scenario, path, args.duration, None)
             plain.append(w)
+            cpu_plain.append(c)
             if bag.exists():
                 bag.unlink()
-            w, _, rec = run_once(scenario, path, args.duration, bag)
+            (w, c), _, rec = run_once(scenario, path, args.duration, bag)
             with_bag.append(w)
+            cpu_bag.append(c)
             busy.append(rec.busy_s)
-            print(f"round {i + 1}: without {plain[-1]:.1f} s, with bag {with_bag[-1]:.1f} s")
+            print(
+                f"round {i + 1}: without {plain[-1]:.1f} s ({cpu_plain[-1]:.1f} s CPU), "
+                f"with bag {with_bag[-1]:.1f} s ({cpu_bag[-1]:.1f} s CPU)"
+            )
         size = bag.stat().st_size
         t0 = time.perf_counter()
         rep = replay_bag(bag, TopicMap())
         replay_s = time.perf_counter() - t0
-        table(args, size, plain, with_bag, busy, replay_s, rep, result, rec)
+        cpu = (min(cpu_plain), min(cpu_bag))
+        table(args, size, plain, with_bag, busy, cpu, replay_s, rep, result, rec)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def table(args, size, plain, with_bag, busy, replay_s, rep, result, rec) -> None:
+def table(args, size, plain, with_bag, busy, cpu, replay_s, rep, result, rec) -> None:
     sim_s = result.metrics["sim_time_s"]
     t = Table(title=f"bag of {args.scenario}, {sim_s:.1f} s sim ({args.rounds} rounds, min)")
     t.add_column("what")
@@ -93,6 +100,11 @@ def table(args, size, plain, with_bag, busy, replay_s, rep, result, rec) -> None
         ("closed loop, no bag (s wall)", f"{min(plain):.1f}", ""),
         ("closed loop, --bag (s wall)", f"{min(with_bag):.1f}", ""),
         ("write overhead (wall)", f"{100 * over:+.1f} %", "<= 15 %"),
+        (
+            "write overhead (CPU s, without -> with)",
+            f"{cpu[0]:.1f} -> {cpu[1]:.1f}: {100 * (cpu[1] / cpu[0] - 1):+.1f} %",
+            "<= 15 %",
+        ),
         (
             "recorder's own time (s, % of no-bag run)",
             f"{min(busy):.1f} ({100 * min(busy) / min(plain):.1f} %)",

@@ -28,7 +28,7 @@ import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 
-from conesim.io import ros
+from conesim.io import cdr, ros
 from conesim.io.config import BagConfig
 from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, WheelOdometry
 
@@ -79,8 +79,12 @@ def storage_for(path: Path, storage: str | None) -> str:
     sqlite3), else MCAP.
 
     Raises:
-        ValueError: ``storage`` contradicts the suffix.
+        ValueError: ``storage`` contradicts the suffix, or the suffix is ROS 1's ``.bag``.
     """
+    if path.suffix == ".bag":
+        raise ValueError(
+            f"{path}: .bag is ROS 1; a run is written as ROS 2 (.mcap, .db3 or a folder)"
+        )
     by_suffix = {".mcap": "mcap", ".db3": "sqlite3"}.get(path.suffix)
     if storage is None:
         return by_suffix or "mcap"
@@ -124,12 +128,14 @@ class BagWriter:
 
     def write(self, topic: str, t_s: float, msg: Any) -> None:
         """Writes ``msg`` on ``topic`` with bag time ``t_s`` (sim seconds)."""
-        msgtype = TOPICS[topic]
+        self.write_raw(topic, t_s, ros.typestore().serialize_cdr(msg, TOPICS[topic]))
+
+    def write_raw(self, topic: str, t_s: float, data: bytes | memoryview) -> None:
+        """Writes a message already serialised as CDR."""
         conn = self._conns.get(topic)
         if conn is None:
-            conn = self._writer.add_connection(topic, msgtype, typestore=ros.typestore())
+            conn = self._writer.add_connection(topic, TOPICS[topic], typestore=ros.typestore())
             self._conns[topic] = conn
-        data = ros.typestore().serialize_cdr(msg, msgtype)
         self._writer.write(conn, ros.to_ns(t_s), data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.bytes[topic] = self.bytes.get(topic, 0) + len(data)
@@ -172,6 +178,7 @@ class BagRecorder:
         self._cam_frame_id = "camera_optical"
         self._inner_tap = None
         self._cloud_stamp_s = None
+        self._tpl: dict[str, cdr.CdrTemplate] = {}
         #: wall time spent recording (s): conversion, encoding, rendering, writing
         self.busy_s = 0.0
 
@@ -182,6 +189,13 @@ class BagRecorder:
     def attach(self, loop: Any) -> None:
         """Taps ``loop.autonomy`` and writes the static part (config, /tf_static)."""
         self._loop = loop
+        self._tpl = {
+            "/odom": cdr.odometry_template("odom", "base_link"),
+            "/vio/odom": cdr.odometry_template("odom", "base_link"),
+            "/ground_truth/odom": cdr.odometry_template("map", "base_link"),
+            "/tf": cdr.tf_template("odom", "base_link"),
+            "/cmd": cdr.ackermann_template(),
+        }
         a = loop.autonomy
         self._inner_tap = a.tap
         a.tap = self._tap
@@ -243,12 +257,15 @@ class BagRecorder:
             if self.on(topic):
                 p = msg.pose
                 speed = 0.0 if vio else float(self._loop.world.vehicle_speed_mps())
-                frame = "odom" if vio else "map"
-                self.writer.write(
-                    topic,
-                    now,
-                    ros.odometry(msg.t_s, frame, "base_link", p.x_m, p.y_m, p.yaw_rad, speed),
-                )
+                self._write_pose(topic, now, msg.t_s, p.x_m, p.y_m, p.yaw_rad, speed)
+
+    def _write_pose(self, topic: str, log_t_s: float, t_s: float, x, y, yaw, v) -> None:
+        """An Odometry (or, on /tf, a transform) through its CDR template."""
+        vals = cdr.pose_values(t_s, x, y, yaw)
+        data = (
+            self._tpl[topic].fill(**vals) if topic == "/tf" else self._tpl[topic].fill(**vals, v=v)
+        )
+        self.writer.write_raw(topic, log_t_s, data)
 
     def _after_update(self, t_s: float) -> None:
         """At ``command(t)``: the stack has updated at ``t``, physics has not moved."""
@@ -293,31 +310,13 @@ class BagRecorder:
         loop, a = self._loop, self._loop.autonomy
         p = a.pose
         if self.on("/odom"):
-            self.writer.write(
-                "/odom",
-                t_s,
-                ros.odometry(t_s, "odom", "base_link", p.x_m, p.y_m, p.yaw_rad, self._speed_mps),
-            )
+            self._write_pose("/odom", t_s, t_s, p.x_m, p.y_m, p.yaw_rad, self._speed_mps)
         if self.on("/tf"):
-            tf = ros.transform_stamped(
-                t_s, "odom", "base_link", ros.pose2d_matrix(p.x_m, p.y_m, p.yaw_rad)
-            )
-            self.writer.write("/tf", t_s, ros.tf_message([tf]))
+            self._write_pose("/tf", t_s, t_s, p.x_m, p.y_m, p.yaw_rad, 0.0)
         if self.on("/ground_truth/odom") and "pose_truth" not in a.inputs:
             g = loop.world.vehicle_pose()
-            self.writer.write(
-                "/ground_truth/odom",
-                t_s,
-                ros.odometry(
-                    t_s,
-                    "map",
-                    "base_link",
-                    g.x_m,
-                    g.y_m,
-                    g.yaw_rad,
-                    float(loop.world.vehicle_speed_mps()),
-                ),
-            )
+            v = float(loop.world.vehicle_speed_mps())
+            self._write_pose("/ground_truth/odom", t_s, t_s, g.x_m, g.y_m, g.yaw_rad, v)
 
     def _write_camera(self, t_s: float) -> None:
         cfg = self.config
@@ -374,9 +373,14 @@ class BagRecorder:
             self.writer.write("/velodyne_points", cloud.stamp_s, msg)
         if self.on("/cmd"):
             c = loop.last_command
-            self.writer.write(
-                "/cmd", self._cmd_t_s, ros.ackermann(self._cmd_t_s, c.steer_rad, c.speed_mps)
+            ns = ros.to_ns(self._cmd_t_s)
+            data = self._tpl["/cmd"].fill(
+                sec=ns // 1_000_000_000,
+                nanosec=ns % 1_000_000_000,
+                steer=c.steer_rad,
+                speed=c.speed_mps,
             )
+            self.writer.write_raw("/cmd", self._cmd_t_s, data)
 
     def close(self) -> Path:
         """Finishes the bag; returns its path."""

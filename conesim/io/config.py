@@ -32,7 +32,7 @@ class BagConfig(BaseModel):
             and ``conesim replay`` processes the scans that have one. The default (2 Hz,
             every fifth 10 Hz scan) keeps the recorder's rendering near the 15 % write
             budget on a CPU (15-45 ms per downscaled frame with Mesa's llvmpipe on a
-            loaded machine); raise it (10 Hz: every scan) where a GPU renders.
+            loaded machine); 10 Hz gives every scan a frame.
         camera_downscale: the frames are rendered at ``1 / camera_downscale`` of the
             camera's size (``camera_info`` describes the smaller image).
         image_format: ``jpeg`` (CompressedImage), ``png`` (CompressedImage, lossless) or

@@ -86,10 +86,15 @@ def header(t_s: float, frame_id: str):
     return T("std_msgs/msg/Header")(stamp=stamp(t_s), frame_id=frame_id)
 
 
+def yaw_zw(yaw_rad: float) -> tuple[float, float]:
+    """``z, w`` of the quaternion of a heading, with ``w >= 0`` (as a rotation matrix's)."""
+    z, w = math.sin(yaw_rad / 2.0), math.cos(yaw_rad / 2.0)
+    return (-z, -w) if w < 0 else (z, w)
+
+
 def yaw_quaternion(yaw_rad: float):
-    return T("geometry_msgs/msg/Quaternion")(
-        x=0.0, y=0.0, z=math.sin(yaw_rad / 2.0), w=math.cos(yaw_rad / 2.0)
-    )
+    z, w = yaw_zw(yaw_rad)
+    return T("geometry_msgs/msg/Quaternion")(x=0.0, y=0.0, z=z, w=w)
 
 
 def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:

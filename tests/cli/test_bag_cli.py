@@ -40,8 +40,9 @@ def test_bag_never_overwrites_and_storage_must_fit_the_suffix(tmp_path, capsys):
     (tmp_path / "x.mcap").write_bytes(b"")
     assert main([*args, "--bag", str(tmp_path / "x.mcap")]) == 2
     assert main([*args, "--bag", str(tmp_path / "y.mcap"), "--bag-storage", "sqlite3"]) == 2
+    assert main([*args, "--bag", str(tmp_path / "z.bag")]) == 2
     err = capsys.readouterr().err
-    assert "exists" in err and "cannot hold sqlite3" in err
+    assert "exists" in err and "cannot hold sqlite3" in err and ".bag is ROS 1" in err
 
 
 def test_replay_help_explains_the_mapping_file(capsys):
