@@ -29,10 +29,10 @@ class BagConfig(BaseModel):
         topics: the topic groups to write (:data:`TOPIC_GROUPS`).
         camera_rate_hz: full camera frames a second, on a grid from t = 0: at the LiDAR's
             rate (or a divisor of it) the frames fall on the scans the stack processed,
-            and ``conesim replay`` processes the scans that have one. The default (2 Hz,
-            every fifth 10 Hz scan) keeps the recorder's rendering near the 15 % write
-            budget on a CPU (15-45 ms per downscaled frame with Mesa's llvmpipe on a
-            loaded machine); 10 Hz gives every scan a frame.
+            and ``conesim replay`` processes the scans that have one. The default (1 Hz,
+            every tenth 10 Hz scan) keeps the recorder within the 15 % write budget on a
+            CPU (15-45 ms per downscaled frame with Mesa's llvmpipe, most of the
+            recorder's time); 10 Hz gives every scan a frame.
         camera_downscale: the frames are rendered at ``1 / camera_downscale`` of the
             camera's size (``camera_info`` describes the smaller image).
         image_format: ``jpeg`` (CompressedImage), ``png`` (CompressedImage, lossless) or
@@ -47,7 +47,7 @@ class BagConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     topics: list[Literal[TOPIC_GROUPS]] = list(TOPIC_GROUPS)  # type: ignore[valid-type]
-    camera_rate_hz: float = Field(2.0, ge=0.0, le=30.0, description="0 = no images")
+    camera_rate_hz: float = Field(1.0, ge=0.0, le=30.0, description="0 = no images")
     camera_downscale: int = Field(3, ge=1, le=8)
     image_format: Literal["jpeg", "png", "raw"] = "jpeg"
     jpeg_quality: int = Field(85, ge=1, le=100)

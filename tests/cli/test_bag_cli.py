@@ -28,9 +28,10 @@ def test_run_with_bag_then_replay(tmp_path, name, storage):
     out = tmp_path / "replay"
     assert main(["replay", str(bag), "--out", str(out), "--quiet"]) == 0
     summary = json.loads((out / "replay.json").read_text())
-    # [bag] camera_rate_hz = 2: frames at 0, 0.5 and 1.0 s; the scans at 0.5 and 1.0 s
-    # have one, the others are skipped
-    assert summary["scans"] == 2 and summary["stored_config"] is True
+    # [bag] camera_rate_hz = 1: frames at 0 and 1.0 s; of the scans (0.1 ... 1.0 s) the
+    # one at 1.0 s has one, the others are skipped
+    assert summary["scans"] == 1 and summary["scans_skipped_no_image"] == 9
+    assert summary["stored_config"] is True
     for f in ("map.png", "timeline.png"):
         assert (out / f).stat().st_size > 1000
 

@@ -18,7 +18,7 @@ def _run(tmp_path, bag: bool):
     loop.run(1.2)
     if rec is not None:
         rec.close()
-        assert rec.writer.counts["/camera/image_raw/compressed"] == 3  # 0, 0.5, 1.0 s
+        assert rec.writer.counts["/camera/image_raw/compressed"] == 2  # 0 and 1.0 s
     return loop
 
 
