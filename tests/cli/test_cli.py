@@ -15,6 +15,7 @@ VERBS = (
     "validate",
     "list",
     "show",
+    "replay",
     "sweep",
     "dataset",
     "train",
