@@ -29,7 +29,7 @@ import numpy as np
 from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, VehicleCommand, WheelOdometry
 from conesim.referee import PeriodNews, Referee
 from conesim.rng import component_rng
-from conesim.scenario import Scenario, build_layout
+from conesim.scenario import CONTROL_RATE_HZ, Scenario, build_layout
 from conesim.stack.autonomy import Autonomy
 from conesim.stack.timing import Timing
 from sim.sensors.camera import Camera
@@ -44,8 +44,6 @@ from sim.sensors.ground_truth import (
 from sim.sensors.lidar import PointLabels, Vlp16
 from sim.vehicle import Actuation
 from sim.world import Placement, World, build_world
-
-CONTROL_RATE_HZ = 50.0
 
 #: what :meth:`ClosedLoop.control_step` accepts: nothing (the stack's controller), a
 #: command, or a function of the controller's command

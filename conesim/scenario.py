@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
@@ -43,18 +44,46 @@ PropKind = Literal[PROP_KINDS]  # type: ignore[valid-type]
 
 
 class ScenarioError(Exception):
-    """A user's scenario is malformed; the message is one line naming file and key."""
+    """A user's scenario is malformed; the message is one line naming file and key.
+
+    Attributes:
+        lines: every error found, one line each (``str(error)`` is the first, with a
+            count of the others); ``conesim validate`` prints them all.
+    """
+
+    def __init__(self, message: str, lines: list[str] | None = None) -> None:
+        super().__init__(message)
+        self.lines = lines if lines else [message]
+
+
+#: coordinates in a scenario file lie within this many metres of the course origin
+COORD_LIMIT_M = 10_000.0
+#: most cones a course may place (a slalom's ``count`` has its own, smaller limit)
+MAX_CONES = 500
+#: most props a scenario may place
+MAX_PROPS = 300
+#: the stack's control rate: every sensor period and the physics step must divide into it
+CONTROL_RATE_HZ = 50.0
+#: the Gymnasium env's control rate (``conesim.envs``): the physics step divides it too
+ENV_CONTROL_RATE_HZ = 20.0
+#: deepest nesting of tables and arrays a scenario file may have
+MAX_DEPTH = 16
+#: error lines ``validate`` prints per file; a bad value is shortened to this many chars
+MAX_ERROR_LINES = 20
+MAX_VALUE_CHARS = 60
+
+Coord = Annotated[float, Field(ge=-COORD_LIMIT_M, le=COORD_LIMIT_M)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class StartPose(_Strict):
     """The vehicle's start pose in the course frame (the course file's coordinates)."""
 
-    x_m: float = 0.0
-    y_m: float = 0.0
+    x_m: Coord = 0.0
+    y_m: Coord = 0.0
     yaw_deg: float = Field(0.0, ge=-360.0, le=360.0)
 
 
@@ -79,8 +108,8 @@ class SlalomCourse(_Strict):
 
 
 class ConeEntry(_Strict):
-    x_m: float
-    y_m: float
+    x_m: Coord
+    y_m: Coord
     kind: ConeKind = "thesis_cone"
 
 
@@ -88,7 +117,7 @@ class ListCourse(_Strict):
     """An explicit list of cones in the course frame."""
 
     type: Literal["cones"]
-    cones: list[ConeEntry] = Field(min_length=1)
+    cones: list[ConeEntry] = Field(min_length=1, max_length=MAX_CONES)
 
 
 class TrackCourse(_Strict):
@@ -110,8 +139,8 @@ Course = Annotated[SlalomCourse | ListCourse | TrackCourse, Field(discriminator=
 
 class PropEntry(_Strict):
     kind: PropKind
-    x_m: float
-    y_m: float
+    x_m: Coord
+    y_m: Coord
     yaw_deg: float = Field(0.0, ge=-360.0, le=360.0)
 
 
@@ -119,14 +148,14 @@ class Scenario(_Strict):
     """The whole scenario file: the world (simulator side) and the car's software (stack
     side), one table per owner."""
 
-    name: str = ""
-    description: str = ""
+    name: str = Field("", max_length=200)
+    description: str = Field("", max_length=10_000)
     seed: int = Field(0, ge=0, le=2**32 - 1)
     duration_s: float = Field(30.0, gt=0.0, le=3600.0)
     # The world: sim.
     vehicle: VehicleConfig = VehicleConfig()
     course: Course
-    props: list[PropEntry] = []
+    props: list[PropEntry] = Field([], max_length=MAX_PROPS)
     lighting: LightingConfig = LightingConfig()
     physics: PhysicsConfig = PhysicsConfig()
     sensors: SensorsConfig = SensorsConfig()
@@ -204,37 +233,183 @@ def _old_key(raw: dict) -> tuple[str, str] | None:
 def _validate(path: Path, raw: dict) -> Scenario:
     """``raw`` as a :class:`Scenario`, its user components imported and checked.
 
+    Every error is collected: the schema's (strict types: no ``"2"`` for 2, no ``true``
+    for 1.0; finite numbers only), then, on a valid schema, the checks across keys
+    (rates that divide the physics step, min <= max pairs) and the CNN's weights.
+
     Raises:
-        ScenarioError: ``<file>: <key>: <what is wrong>``, one line.
+        ScenarioError: ``<file>: <key>: <what is wrong>``, one line per error.
     """
     old = _old_key(raw)
     if old is not None:
         raise ScenarioError(f"{path}: {old[0]}: {old[1]}")
-    try:
-        scenario = Scenario.model_validate(raw)
-    except ValidationError as e:
-        raise ScenarioError(_format_error(path, e)) from None
-    try:
-        scenario.stack_config().check_components()
-    except ComponentError as e:
-        raise ScenarioError(f"{path}: {e}") from None
+    lines = _raw_errors(raw)
+    if not lines:
+        try:
+            scenario = Scenario.model_validate(raw, strict=True)
+        except ValidationError as e:
+            lines = _format_errors(e)
+        except RecursionError:
+            lines = [f"<top level>: nested deeper than {MAX_DEPTH} levels"]
+    if not lines:
+        lines = _cross_errors(scenario)
+    if not lines:
+        try:
+            scenario.stack_config().check_components()
+        except ComponentError as e:
+            lines = [str(e)]
+    if not lines:
+        lines = _weights_errors(scenario.perception)
+    if lines:
+        raise _error(path, lines)
     return scenario
 
 
-def _format_error(path: Path, err: ValidationError) -> str:
-    first = err.errors()[0]
-    key = ".".join(str(p) for p in first["loc"] if not str(p).startswith("function-after"))
-    # Discriminated unions put the tag in the location ("course.slalom.count"): drop it.
-    for tag in ("slalom", "cones", "track"):
-        key = key.replace(f"course.{tag}", "course")
-    msg = first["msg"].removeprefix("Value error, ")
-    if first["type"] == "extra_forbidden":
-        msg = "unknown key"
-    got = first.get("input")
-    got_s = "" if isinstance(got, dict | list) or got is None else f" (got {got!r})"
-    more = len(err.errors()) - 1
+def _error(path: Path, lines: list[str]) -> ScenarioError:
+    """One :class:`ScenarioError` for ``lines`` (each ``<key>: <what>``) of ``path``."""
+    full = [f"{path}: {line}" for line in lines]
+    more = len(full) - 1
     tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
-    return f"{path}: {key or '<top level>'}: {msg}{got_s}{tail}"
+    return ScenarioError(full[0] + tail, full)
+
+
+def short(value: object, limit: int = MAX_VALUE_CHARS) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a 1 MB string prints as its start)."""
+    r = repr(value)
+    return r if len(r) <= limit else f"{r[: limit - 3]}... ({len(r):,} chars)"
+
+
+def _raw_errors(raw: object, key: str = "", depth: int = 0) -> list[str]:
+    """What the schema cannot say well about the raw TOML: nesting too deep (one line, no
+    RecursionError) and non-finite numbers (TOML's ``nan`` and ``inf``), with their key."""
+    if depth > MAX_DEPTH:
+        return [f"{key or '<top level>'}: nested deeper than {MAX_DEPTH} levels"]
+    if isinstance(raw, float) and not math.isfinite(raw):
+        return [f"{key}: must be a finite number (got {raw!r})"]
+    items: object = ()
+    if isinstance(raw, dict):
+        items = raw.items()
+    elif isinstance(raw, list):
+        items = enumerate(raw)
+    out: list[str] = []
+    for k, v in items:
+        out += _raw_errors(v, f"{key}.{k}" if key else str(k), depth + 1)
+        if out and out[-1].endswith("levels"):
+            return out[-1:]
+    return out
+
+
+def _format_errors(err: ValidationError) -> list[str]:
+    """One ``<key>: <what is wrong> (got <value, shortened>)`` line per schema error."""
+    lines = []
+    for e in err.errors():
+        key = ".".join(str(p) for p in e["loc"] if not str(p).startswith("function-after"))
+        # Discriminated unions put the tag in the location ("course.slalom.count").
+        for tag in ("slalom", "cones", "track"):
+            key = key.replace(f"course.{tag}", "course")
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        got = e.get("input")
+        got_s = "" if isinstance(got, dict | list) or got is None else f" (got {short(got)})"
+        lines.append(f"{key or '<top level>'}: {msg}{got_s}")
+    return lines
+
+
+def _format_error(path: Path, err: ValidationError) -> str:
+    """The first error of ``err`` as one line naming ``path`` (and how many more)."""
+    return str(_error(path, _format_errors(err)))
+
+
+#: (table, smaller key, larger key): pairs whose minimum may not exceed their maximum
+_MIN_MAX = (
+    ("perception.colour", "hue_min", "hue_max"),
+    ("perception.triangle", "canny_low", "canny_high"),
+    ("perception.triangle", "angle_min_deg", "angle_max_deg"),
+    ("perception.triangle", "side_tilt_min_deg", "side_tilt_max_deg"),
+    ("perception.candidates", "range_min_m", "range_max_m"),
+    ("perception.candidates", "height_min_m", "height_max_m"),
+    ("perception.candidates", "above_min_m", "above_max_m"),
+    ("perception", "min_crop_px", "input_px"),
+    ("controller.pure_pursuit", "lookahead_min_m", "lookahead_max_m"),
+    ("sensors.camera", "gain_min", "gain_max"),
+)
+
+
+def _get(obj: object, dotted: str) -> object:
+    for k in dotted.split("."):
+        obj = getattr(obj, k)
+    return obj
+
+
+def _cross_errors(scenario: Scenario) -> list[str]:
+    """The checks across keys: min <= max pairs, a period for every rate."""
+    out = []
+    for table, lo_key, hi_key in _MIN_MAX:
+        t = _get(scenario, table)
+        lo, hi = getattr(t, lo_key), getattr(t, hi_key)
+        if lo > hi:
+            out.append(f"{table}.{lo_key}: must be <= {hi_key} ({hi}) (got {lo})")
+    dt = scenario.physics.timestep_s
+    for rate in (CONTROL_RATE_HZ, ENV_CONTROL_RATE_HZ):  # also the detector's 10 Hz
+        control = _period_error("physics.timestep_s", rate, dt, what="step")
+        if control:
+            return [*out, control]
+    s = scenario.sensors
+    rates = {
+        "sensors.lidar.rate_hz": s.lidar.rate_hz,
+        "sensors.encoders.rate_hz": s.encoders.rate_hz,
+        "sensors.vio.rate_hz": s.vio.rate_hz,
+        "sensors.gnss.rate_hz": s.gnss.rate_hz,
+    }
+    for key, rate in rates.items():
+        line = _period_error(key, rate, dt)
+        if line:
+            out.append(line)
+    return out
+
+
+def _period_error(key: str, rate_hz: float, dt_s: float, what: str = "rate") -> str | None:
+    """``None`` if ``1 / rate_hz`` is a whole number of physics steps ``dt_s``, else the
+    line naming the nearest values that are."""
+    ticks = 1.0 / (rate_hz * dt_s)
+    n = round(ticks)
+    if n >= 1 and abs(ticks - n) <= 1e-6:
+        return None
+    lo, hi = max(1, math.floor(ticks)), max(1, math.ceil(ticks))
+    if what == "step":
+        period = 1.0 / rate_hz
+        ok = sorted({period / k for k in (lo, hi) if period / k <= 0.002 + 1e-12}, reverse=True)
+        vals = " or ".join(f"{v:.6g}" for v in ok) or f"{period / max(hi, 10):.6g}"
+        return (
+            f"{key}: the {period:g} s control period ({rate_hz:g} Hz) must be a whole number "
+            f"of physics steps; e.g. {vals} (got {dt_s!r})"
+        )
+    vals = " or ".join(f"{1.0 / (k * dt_s):.6g}" for k in sorted({lo, hi}))
+    return (
+        f"{key}: must be the physics rate ({1.0 / dt_s:g} Hz) divided by a whole number, "
+        f"e.g. {vals} (got {rate_hz!r})"
+    )
+
+
+def _weights_errors(perception: PerceptionConfig) -> list[str]:
+    """For a CNN on the full pipeline: the weights and sidecar exist, load (``torch.load``
+    with ``weights_only=True``) and fit the network the sidecar describes, and the
+    sidecar's input size is ``input_px``. Other settings: nothing to check (no torch)."""
+    if perception.source != "full" or perception.classifier not in ("cnn", "filtered_cnn"):
+        return []
+    from conesim.stack.perception.cnn import check_weights
+
+    try:
+        input_px = check_weights(perception.weights_path())
+    except ValueError as e:
+        return [f"perception.weights: {e}"]
+    if input_px != perception.input_px:
+        return [
+            f"perception.input_px: must be {input_px}, the input size of the weights "
+            f"{perception.weights} (got {perception.input_px})"
+        ]
+    return []
 
 
 #: ``with_overrides`` keyword -> (table, key)
@@ -294,13 +469,7 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
         ScenarioError: with a one-line message naming file, key path and what is allowed.
     """
     path = resolve_scenario_path(name_or_path)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{path}: cannot read: {e}") from None
-    scenario = _validate(path, raw)
+    scenario = _validate(path, read_toml(path))
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": path.stem})
     if isinstance(scenario.course, TrackCourse):
@@ -312,6 +481,53 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
         except ValueError as e:
             raise ScenarioError(f"{path}: course.file: {e}") from None
     return scenario, path
+
+
+#: the largest scenario file read (a typo'd path to /dev/zero must not fill the memory)
+MAX_FILE_BYTES = 1_000_000
+
+
+def read_toml(path: Path) -> dict:
+    """The raw TOML of a scenario file.
+
+    Raises:
+        ScenarioError: one line: unreadable, too large, not UTF-8, not TOML (a duplicate
+            key named), or nested too deep.
+    """
+    try:
+        with path.open("rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read: {e.strerror or e}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: larger than {MAX_FILE_BYTES:,} bytes: not a scenario")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {e.start})") from None
+    text = text.removeprefix("\ufeff")  # a BOM some editors write
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {_toml_message(text, e)}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested deeper than {MAX_DEPTH} levels") from None
+
+
+def _toml_message(text: str, err: tomllib.TOMLDecodeError) -> str:
+    """tomllib's message, the key named where a key is given twice."""
+    msg = str(err)
+    line_no = getattr(err, "lineno", None)
+    if line_no is None:
+        m = re.search(r"line (\d+)", msg)
+        line_no = int(m.group(1)) if m else None
+    if ("overwrite" in msg.lower() or "twice" in msg) and line_no is not None:
+        lines = text.splitlines()
+        line = lines[line_no - 1] if 0 < line_no <= len(lines) else ""
+        head = line.split("=", 1)[0].strip() if "=" in line else line.strip()
+        if head:
+            return f"{short(head)} is given twice (line {line_no})"
+    return msg if len(msg) <= 200 else msg[:197] + "..."
 
 
 def _track_path(scenario_path: Path, file: str) -> Path:

@@ -197,7 +197,7 @@ def user_components(monkeypatch: pytest.MonkeyPatch) -> None:
             "does not conform to Planner: missing update",
         ),
         ('[estimation]\nsource = "user_components:StraightPlanner"\n', "estimation.source"),
-        ('[planner]\ntype = "not an import path"\n', "planner.type: Value error, must be"),
+        ('[planner]\ntype = "not an import path"\n', "planner.type: must be"),
     ],
 )
 def test_user_component_that_does_not_import_or_conform_fails_load(

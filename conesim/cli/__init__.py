@@ -13,18 +13,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from conesim.cli.common import EXIT_BAD_INPUT, UserError, setup_gl
+from conesim.cli.common import EXIT_BAD_INPUT, OneLineParser, UserError, setup_gl
 from conesim.cli.perception import add_perception_verbs
 from conesim.cli.run import add_run_verbs
 from conesim.cli.sweep import add_sweep_verb
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="conesim",
         description="Closed-loop LiDAR + camera cone-slalom testbed on MuJoCo.",
     )
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
+    )
     add_run_verbs(sub)  # run, validate
     add_sweep_verb(sub)
     add_perception_verbs(sub)  # dataset, train, eval-classifiers, eval-detection

@@ -5,14 +5,75 @@ formatter of the summary tables."""
 from __future__ import annotations
 
 import argparse
+import math
 import os
-from typing import Any
+import sys
+from collections.abc import Callable
+from typing import Any, NoReturn
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class UserError(Exception):
     """A user's mistake: printed as one line, exit code 2."""
+
+
+SEED_MAX = 2**32 - 1
+#: the longest run a command line may ask for (the scenario schema's limit)
+DURATION_MAX_S = 3600.0
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (``conesim run: error: ...``, exit
+    2), pointing at ``--help`` instead of printing the usage."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(EXIT_BAD_INPUT)
+
+
+def _number(text: str, kind: type) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be {'an integer' if kind is int else 'a number'} (got {text[:40]!r})"
+        ) from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number (got {text[:40]!r})")
+    return value
+
+
+def int_in(lo: int, hi: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer in ``[lo, hi]``."""
+
+    def parse(text: str) -> int:
+        v = int(_number(text, int))
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be in {lo}..{hi} (got {v})")
+        return v
+
+    return parse
+
+
+def float_in(lo: float, hi: float, lo_open: bool = False) -> Callable[[str], float]:
+    """An argparse ``type``: a finite number in ``[lo, hi]`` (``(lo, hi]`` if ``lo_open``)."""
+
+    def parse(text: str) -> float:
+        v = float(_number(text, float))
+        if v < lo or v > hi or (lo_open and v == lo):
+            raise argparse.ArgumentTypeError(
+                f"must be {'>' if lo_open else '>='} {lo:g} and <= {hi:g} (got {text[:40]})"
+            )
+        return v
+
+    return parse
+
+
+#: argparse types of the numbers every verb shares
+seed_arg = int_in(0, SEED_MAX)
+duration_arg = float_in(0.0, DURATION_MAX_S, lo_open=True)
+fraction_arg = float_in(0.0, 1.0)
 
 
 def setup_gl() -> None:

@@ -8,7 +8,19 @@ import json
 from pathlib import Path
 from typing import Any
 
-from conesim.cli.common import EXIT_FAILED, EXIT_OK, UserError, fmt, load, progress_bar
+from conesim.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    UserError,
+    duration_arg,
+    float_in,
+    fmt,
+    fraction_arg,
+    int_in,
+    load,
+    progress_bar,
+    seed_arg,
+)
 from conesim.jsonio import write_json
 
 
@@ -188,9 +200,9 @@ def add_perception_verbs(sub: Any) -> None:
         "Writes DIR/<split>.npz. Splits have disjoint scenes and different lighting.",
     )
     d.add_argument("--split", required=True, help="train, test or validation")
-    d.add_argument("--n", type=int, required=True, help="number of crops")
+    d.add_argument("--n", type=int_in(1, 10_000_000), required=True, help="number of crops")
     d.add_argument("--out", default="data/crops", help="output folder (default data/crops)")
-    d.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    d.add_argument("--seed", type=seed_arg, default=0, help="base seed (default 0)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=cmd_dataset)
 
@@ -203,10 +215,12 @@ def add_perception_verbs(sub: Any) -> None:
     )
     t.add_argument("--data", required=True, help="folder with train.npz and validation.npz")
     t.add_argument("--out", default="assets/models/cone_cnn.pt", help="weights file")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--iterations", type=int, default=2000, help="default 2000 (the thesis)")
-    t.add_argument("--l1", type=float, default=1e-4, help="L1 factor (default 1e-4)")
-    t.add_argument("--threads", type=int, default=1, help="torch threads, 1 or 2")
+    t.add_argument("--seed", type=seed_arg, default=0)
+    t.add_argument(
+        "--iterations", type=int_in(1, 10_000_000), default=2000, help="default 2000 (the thesis)"
+    )
+    t.add_argument("--l1", type=float_in(0.0, 1.0), default=1e-4, help="L1 factor (default 1e-4)")
+    t.add_argument("--threads", type=int_in(1, 256), default=1, help="torch threads, 1 or 2")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 
@@ -232,12 +246,14 @@ def add_perception_verbs(sub: Any) -> None:
         "per stage. With --baseline FILE exit 1 naming the bin on a regression.",
     )
     v.add_argument("scenarios", nargs="+", metavar="SCENARIO")
-    v.add_argument("--seeds", type=int, default=1, help="seeds per scenario (default 1)")
-    v.add_argument("--seed-start", type=int, default=0)
-    v.add_argument("--duration", type=float, default=None, help="override duration_s")
+    v.add_argument(
+        "--seeds", type=int_in(1, 1_000_000), default=1, help="seeds per scenario (default 1)"
+    )
+    v.add_argument("--seed-start", type=seed_arg, default=0)
+    v.add_argument("--duration", type=duration_arg, default=None, help="override duration_s")
     v.add_argument("--baseline", default=None, help="summary JSON to compare with")
     v.add_argument("--write-baseline", default=None, help="write the summary JSON here")
-    v.add_argument("--tolerance", type=float, default=0.05, help="recall drop allowed")
+    v.add_argument("--tolerance", type=fraction_arg, default=0.05, help="recall drop allowed")
     v.add_argument("--out", default="out/detection", help="output folder")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_eval_detection)

@@ -8,13 +8,18 @@ from pathlib import Path
 from typing import Any
 
 from conesim.cli.common import (
+    DURATION_MAX_S,
     EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_OK,
     UserError,
     add_override_args,
+    duration_arg,
+    float_in,
     fmt,
+    int_in,
     load,
+    seed_arg,
 )
 from conesim.jsonio import write_json
 
@@ -23,13 +28,20 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.markup import escape
 
+    from conesim.scenario import MAX_ERROR_LINES, ScenarioError, load_scenario
+
     console = Console(soft_wrap=True)
     bad = 0
     for f in args.files:
         try:
-            scenario, path = load(f)
-        except UserError as e:
-            console.print(f"[red]invalid[/red] {escape(str(e))}", highlight=False)
+            scenario, path = load_scenario(f)
+        except ScenarioError as e:
+            # Every error, one line each (capped: a generated file can have thousands).
+            for line in e.lines[:MAX_ERROR_LINES]:
+                console.print(f"[red]invalid[/red] {escape(line)}", highlight=False)
+            if len(e.lines) > MAX_ERROR_LINES:
+                more = len(e.lines) - MAX_ERROR_LINES
+                console.print(f"[red]invalid[/red] {f}: ... and {more} more", highlight=False)
             bad += 1
             continue
         console.print(f"[green]ok[/green] {path} ({scenario.name})", highlight=False)
@@ -224,10 +236,10 @@ def add_run_verbs(sub: Any) -> None:
         "file or a name in scenarios/ (e.g. slalom_10).",
     )
     r.add_argument("scenario", metavar="SCENARIO")
-    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--seed", type=seed_arg, default=None, help="override the scenario's seed")
     add_override_args(r)
     r.add_argument("--out", default="out/run", help="output folder (default: out/run)")
-    r.add_argument("--duration", type=float, default=None, help="override duration_s")
+    r.add_argument("--duration", type=duration_arg, default=None, help="override duration_s")
     r.add_argument("--check", action="store_true", help="exit 1 if the run is not a success")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
@@ -239,7 +251,7 @@ def add_run_verbs(sub: Any) -> None:
     )
     r.add_argument(
         "--sensors-every",
-        type=float,
+        type=float_in(0.0, DURATION_MAX_S, lo_open=True),
         default=1.0,
         metavar="S",
         help="with --record-sensors: one scan and one frame every S sim seconds (default 1)",
@@ -258,7 +270,7 @@ def add_run_verbs(sub: Any) -> None:
     )
     r.add_argument(
         "--record-every",
-        type=int,
+        type=int_in(1, 1_000_000),
         default=5,
         metavar="N",
         help="with --record: one replay frame every N control periods (default 5 = 10 Hz); "

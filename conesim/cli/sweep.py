@@ -11,9 +11,13 @@ from conesim.cli.common import (
     EXIT_OK,
     UserError,
     add_override_args,
+    duration_arg,
     fmt,
+    fraction_arg,
+    int_in,
     load,
     overrides,
+    seed_arg,
 )
 
 
@@ -29,15 +33,17 @@ def add_sweep_verb(sub: Any) -> None:
         "only started with --backend ray; a local Ray instance listens on all interfaces.",
     )
     s.add_argument("scenario", metavar="SCENARIO")
-    s.add_argument("--seeds", type=int, default=30, help="number of seeds (default 30)")
+    s.add_argument(
+        "--seeds", type=int_in(1, 1_000_000), default=30, help="number of seeds (default 30)"
+    )
     add_override_args(s)
-    s.add_argument("--seed-start", type=int, default=0, help="first seed (default 0)")
-    s.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    s.add_argument("--seed-start", type=seed_arg, default=0, help="first seed (default 0)")
+    s.add_argument("--workers", type=int_in(1, 256), default=2, help="parallel runs (default 2)")
     s.add_argument("--backend", default="local", help="local (default) or ray")
     s.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
-    s.add_argument("--duration", type=float, default=None, help="override duration_s")
+    s.add_argument("--duration", type=duration_arg, default=None, help="override duration_s")
     s.add_argument(
-        "--min-success-rate", type=float, default=None, help="exit 1 if the rate is below"
+        "--min-success-rate", type=fraction_arg, default=None, help="exit 1 if the rate is below"
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_sweep)

@@ -123,10 +123,17 @@ from gymnasium import spaces
 
 from conesim.loop import ClosedLoop
 from conesim.msgs import VehicleCommand, wrap_angle
-from conesim.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario, with_overrides
+from conesim.scenario import (
+    ENV_CONTROL_RATE_HZ,
+    SCENARIO_DIR,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    with_overrides,
+)
 from conesim.stack.control.path_cursor import PathCursor
 
-CONTROL_RATE_HZ = 20.0
+CONTROL_RATE_HZ = ENV_CONTROL_RATE_HZ
 MAX_EPISODE_STEPS = 800  # 40 s at 20 Hz, slalom_10's duration
 _PATH_WINDOW_M = 12.0  # forward search window for the car's projection on the path
 _OBS_SPEED_MPS = (-5.0, 40.0)

@@ -14,6 +14,7 @@ operating threshold and the training metrics.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -98,6 +99,53 @@ def to_input(crops_rgb: np.ndarray, meta: CnnMeta) -> torch.Tensor:
     lab -= np.asarray(meta.lab_mean, dtype=np.float32)
     lab /= np.asarray(meta.lab_std, dtype=np.float32)
     return torch.from_numpy(np.ascontiguousarray(lab.transpose(0, 3, 1, 2)))
+
+
+def check_weights(weights_path: Path) -> int:
+    """Checks a weights file before a run: it exists, its sidecar describes a network,
+    ``torch.load(..., weights_only=True)`` reads it (a pickle with code is refused) and
+    its tensors fit that network. Cached per file, size and modification time.
+
+    Returns:
+        The network's input size (px).
+
+    Raises:
+        ValueError: one line saying what is wrong (never torch's advice to unpickle).
+    """
+    p = Path(weights_path)
+    try:
+        st = p.stat()
+    except OSError:
+        raise ValueError(f"no such file {p}") from None
+    return _check_weights(str(p), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=16)
+def _check_weights(path: str, _size: int, _mtime_ns: int) -> int:
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"not a file: {p}")
+    side = sidecar_path(p)
+    if not side.is_file():
+        raise ValueError(f"no sidecar {side} beside the weights {p}")
+    try:
+        meta = CnnMeta.read(side)
+        net = ConeNet(meta.input_px, meta.channels)
+    except (OSError, ValueError, TypeError, KeyError, AttributeError) as e:
+        raise ValueError(f"{side}: not a valid sidecar ({type(e).__name__})") from None
+    try:
+        state = torch.load(p, weights_only=True, map_location="cpu")
+    except Exception as e:  # torch raises many kinds (UnpicklingError, RuntimeError, EOF)
+        raise ValueError(
+            f"{p}: not a weights file that loads safely (weights_only=True): {type(e).__name__}"
+        ) from None
+    try:
+        net.load_state_dict(state)
+    except Exception as e:
+        raise ValueError(
+            f"{p}: its tensors do not fit the network of {side.name} ({type(e).__name__})"
+        ) from None
+    return meta.input_px
 
 
 def load_cnn(weights_path: Path) -> tuple[ConeNet, CnnMeta]:
