@@ -302,13 +302,47 @@ class ClosedLoop:
             progress: optional callable ``progress(sim_time_s, duration_s)``.
         """
         duration = self.scenario.duration_s if duration_s is None else duration_s
+        if not math.isfinite(duration) or duration <= 0.0:
+            raise ValueError(f"duration_s: must be a finite number > 0 (got {duration!r})")
         d = self.world.data
-        while d.time < duration - 1e-9 and not self.done:
-            self.control_step()
-            if progress is not None:
-                progress(float(d.time), duration)
-        self.close()
+        try:
+            while d.time < duration - 1e-9 and not self.done and self.aborted is None:
+                before = float(d.time)
+                self.control_step()
+                self.aborted = self.health(before)
+                if progress is not None:
+                    progress(float(d.time), duration)
+        finally:
+            self.close()
         return self.result()
+
+    #: why the watchdog ended the run (``None``: it did not); ``results.json`` "aborted"
+    aborted: str | None = None
+
+    def health(self, time_before_s: float) -> str | None:
+        """The watchdog, after a control period that started at ``time_before_s``: a
+        one-line reason to end the run now, or ``None``.
+
+        It ends a run whose simulated time did not advance (MuJoCo resets a diverged
+        simulation to time 0 and warns: it would never end) or whose state is not
+        finite: the car's true pose and velocities, the stack's estimate or its command.
+        """
+        d = self.world.data
+        t = float(d.time)
+        if not t > time_before_s:
+            return f"simulated time did not advance ({time_before_s:.3f} s -> {t:.3f} s)"
+        bad_qacc = d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if bad_qacc > 0:
+            return f"the physics diverged at {t:.3f} s (MuJoCo reset the simulation)"
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+            return f"the simulation state is not finite at {t:.3f} s"
+        p = self.autonomy.pose
+        if not (math.isfinite(p.x_m) and math.isfinite(p.y_m) and math.isfinite(p.yaw_rad)):
+            return f"the stack's pose estimate is not finite at {t:.3f} s"
+        c = self.last_command
+        if not (math.isfinite(c.steer_rad) and math.isfinite(c.speed_mps)):
+            return f"the stack's command is not finite at {t:.3f} s"
+        return None
 
     def result(self) -> RunResult:
         """Metrics of the run so far, from ground truth."""
@@ -350,6 +384,8 @@ class RunResult:
             "real_time_factor": sim_time / wall_s if wall_s > 0 else None,
             "timing_ms": loop.timing.per_call_ms(),
         }
+        if loop.aborted is not None:
+            m["aborted"] = loop.aborted
         return cls(
             metrics=m,
             true_traj=traj,

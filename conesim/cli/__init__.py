@@ -13,7 +13,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from conesim.cli.common import EXIT_BAD_INPUT, OneLineParser, UserError, setup_gl
+from conesim.cli.common import (
+    EXIT_BAD_INPUT,
+    OneLineParser,
+    UserError,
+    install_signal_handlers,
+    interrupt_exit_code,
+    setup_gl,
+)
 from conesim.cli.perception import add_perception_verbs
 from conesim.cli.run import add_run_verbs
 from conesim.cli.sweep import add_sweep_verb
@@ -36,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``conesim`` console script."""
     setup_gl()
+    install_signal_handlers()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -43,8 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"conesim: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (common.Terminated)
+        print("conesim: interrupted", file=sys.stderr)
+        return interrupt_exit_code(e)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,9 @@ from conesim.cli.common import (
     float_in,
     fmt,
     int_in,
+    interrupt_exit_code,
     load,
+    prepare_out,
     seed_arg,
 )
 from conesim.jsonio import write_json
@@ -84,29 +86,50 @@ def _summary_table(m: dict[str, Any]):
     return t
 
 
+#: the files a run writes into ``--out`` (an old run's are removed before a new one starts)
+RUN_FILES = ("results.json", "map.png", "timeline.png", "camera.png")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    scenario, path = load(args.scenario, args)
+    console = Console(stderr=True)
+    out = Path(args.out)
+    # Every output place is checked before the simulation starts.
+    prepare_out(out, RUN_FILES)
+    if args.record:
+        prepare_out(Path(args.record).resolve().parent, (), "--record")
+        if Path(args.record).is_dir():
+            raise UserError(f"--record {args.record}: is a folder, not a file")
+    if args.record_sensors:
+        prepare_out(Path(args.record_sensors), (), "--record-sensors")
+    viz: dict[str, Any] = {}
+    try:
+        return _run(args, scenario, path, out, console, viz)
+    finally:  # also on SIGINT / SIGTERM: no meshcat server left listening
+        if viz.get("viewer") is not None:
+            viz["viewer"].close()
+
+
+def _run(args: argparse.Namespace, scenario, path, out: Path, console, viz: dict) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from conesim.loop import ClosedLoop
     from conesim.viz.map_plot import plot_map
 
-    scenario, path = load(args.scenario, args)
-    if args.duration is not None and args.duration <= 0:
-        raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
-    console = Console(stderr=True)
     observers = []
     if args.record_sensors:
-        if args.sensors_every <= 0:
-            raise UserError(f"--sensors-every: must be > 0 seconds (got {args.sensors_every})")
         observers.append(SensorRecorder(Path(args.record_sensors), args.sensors_every))
-    viz = _viz_observers(args, console)
+    viz.update(_viz_observers(args, console))
     observers.extend(viz.values())
     want_sensors = bool(args.record_sensors or args.viewer or args.record)
     loop = ClosedLoop(
         scenario, path, seed=args.seed, observers=observers, sensors=True if want_sensors else None
     )
     duration = scenario.duration_s if args.duration is None else args.duration
+    interrupted: KeyboardInterrupt | None = None
     with Progress(
         TextColumn(f"[bold]{scenario.name}[/bold] seed {loop.seed}"),
         BarColumn(),
@@ -117,15 +140,32 @@ def cmd_run(args: argparse.Namespace) -> int:
         disable=args.quiet,
     ) as bar:
         task = bar.add_task("run", total=duration)
-        result = loop.run(duration, progress=lambda t, _d: bar.update(task, completed=t))
-    out = Path(args.out)
-    write_json(out / "results.json", result.metrics)
+        try:
+            result = loop.run(duration, progress=lambda t, _d: bar.update(task, completed=t))
+        except KeyboardInterrupt as e:  # SIGINT or SIGTERM: keep what the run has so far
+            interrupted = e
+            result = loop.result()
+    m = result.metrics
+    if interrupted is not None:
+        m["interrupted"] = True
+        write_json(out / "results.json", m)
+        kept = [out / "results.json", plot_map(result, out / "map.png")]
+        console.print(
+            f"interrupted at {m['sim_time_s']:.1f} s simulated; kept "
+            f'{", ".join(str(k) for k in kept)} (partial, "interrupted": true)',
+            highlight=False,
+        )
+        return interrupt_exit_code(interrupted)
+    write_json(out / "results.json", m)
     plot_map(result, out / "map.png")
     written = [out / "results.json", out / "map.png", *_write_viz(viz, loop, out, console)]
-    Console().print(_summary_table(result.metrics))
+    Console().print(_summary_table(m))
     Console().print(f"wrote {', '.join(str(w) for w in written)}", highlight=False)
+    if "aborted" in m:
+        console.print(f"run aborted: {m['aborted']}", highlight=False)
+        return EXIT_FAILED
     _keep_viewer_open(viz.get("viewer"), console)
-    return EXIT_OK if (result.metrics["success"] or not args.check) else EXIT_FAILED
+    return EXIT_OK if (m["success"] or not args.check) else EXIT_FAILED
 
 
 def _viz_observers(args: argparse.Namespace, console) -> dict[str, Any]:

@@ -15,8 +15,10 @@ from conesim.cli.common import (
     fmt,
     fraction_arg,
     int_in,
+    interrupt_exit_code,
     load,
     overrides,
+    prepare_out,
     seed_arg,
 )
 
@@ -68,14 +70,39 @@ def _check_sweep_args(args: argparse.Namespace) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
-    from rich.table import Table
 
-    from conesim.tools.sweep import sweep, write_outputs
+    from conesim.tools.sweep import SweepInterrupted, sweep, write_outputs
 
     _check_sweep_args(args)
     scenario, path = load(args.scenario, args)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
+    out = Path(args.out)
+    prepare_out(out, ("sweep.json", "sweep.csv"))  # before any run starts
+    meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
+    meta["overrides"] = overrides(args)
+    meta["backend"] = args.backend
+    try:
+        result = _sweep(args, scenario, path, seeds, sweep)
+    except SweepInterrupted as e:  # SIGINT / SIGTERM: the workers are stopped already
+        js, cs = write_outputs(e.result, out, meta, interrupted=True)
+        Console(stderr=True).print(
+            f"interrupted after {len(e.result.records)} of {len(seeds)} runs; kept {js} and "
+            f'{cs} (partial, "interrupted": true)',
+            highlight=False,
+        )
+        return interrupt_exit_code(e.signal)
+    js, cs = write_outputs(result, out, meta)
+    _print_summary(scenario.name, result.summary)
+    Console().print(f"wrote {js} and {cs}", highlight=False)
+    s = result.summary
+    low = args.min_success_rate is not None and s["success_rate"] < args.min_success_rate
+    return EXIT_FAILED if low else EXIT_OK
+
+
+def _sweep(args: argparse.Namespace, scenario, path, seeds: list[int], sweep):
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
     with Progress(
         f"[bold]{scenario.name}[/bold] sweep",
         BarColumn(),
@@ -95,13 +122,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             lambda: bar.advance(task),
             overrides=overrides(args),
         )
-    meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
-    meta["overrides"] = overrides(args)
-    meta["backend"] = args.backend
-    js, cs = write_outputs(result, Path(args.out), meta)
-    s = result.summary
+    return result
+
+
+def _print_summary(name: str, s: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
     lo, hi = s["success_rate_ci95"]
-    t = Table(title=f"{scenario.name} - {s['runs']} seeds")
+    t = Table(title=f"{name} - {s['runs']} seeds")
     t.add_column("metric")
     t.add_column("value", justify="right")
     t.add_row("success", f"{s['successes']} / {s['runs']} = {100 * s['success_rate']:.0f} %")
@@ -114,6 +143,3 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         qs = " / ".join(fmt(q[k]) for k in ("p5", "p50", "p95"))
         t.add_row(f"{name} p5 / p50 / p95", qs)
     Console().print(t)
-    Console().print(f"wrote {js} and {cs}", highlight=False)
-    low = args.min_success_rate is not None and s["success_rate"] < args.min_success_rate
-    return EXIT_FAILED if low else EXIT_OK

@@ -19,8 +19,11 @@ Backends:
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import sys
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -30,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from conesim.jsonio import write_json
+from conesim.jsonio import write_atomic, write_json
 from conesim.msgs import wrap_angle
 
 Z_95 = 1.959963984540054
@@ -99,25 +102,72 @@ def run_one(
         clearance_m=list(m["clearance_m"]),
         wall_time_s=float(m["wall_time_s"]),
     )
+    if "aborted" in m:  # the watchdog ended this run (conesim.loop.ClosedLoop.health)
+        rec["aborted"] = m["aborted"]
     return rec
 
 
+def _worker_init() -> None:
+    """In each pool worker: SIGINT is the parent's to handle (a terminal's Ctrl-C reaches
+    the whole process group; the parent stops the workers), and on Linux the worker dies
+    with its parent, even a parent killed with SIGKILL."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+        if os.getppid() == 1:  # the parent already died before prctl
+            os._exit(1)
+
+
+def stop_pool(pool: ProcessPoolExecutor, timeout_s: float = 2.0) -> None:
+    """Stops a pool now: pending runs cancelled, running workers terminated (then killed)
+    and reaped, so no worker outlives the sweep; the resource tracker exits with them."""
+    procs = list(getattr(pool, "_processes", {}).values())  # no public API for this
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + timeout_s
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
 def _run_local(
-    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, overrides, progress
-) -> list[dict[str, Any]]:
+    path: str,
+    seeds: Sequence[int],
+    workers: int,
+    duration_s: float | None,
+    overrides,
+    progress,
+    records: list[dict[str, Any]],
+) -> None:
     if workers == 1:
-        out = []
         for s in seeds:
-            out.append(run_one(path, s, duration_s, overrides))
+            records.append(run_one(path, s, duration_s, overrides))
             progress()
-        return out
-    records: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        return
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=get_context("spawn"), initializer=_worker_init
+    )
+    try:
         futures = [pool.submit(run_one, path, s, duration_s, overrides) for s in seeds]
         for f in as_completed(futures):
             records.append(f.result())
             progress()
-    return records
+    except BaseException:  # SIGINT / SIGTERM / a failed run: no worker left behind
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
 
 
 def ray_available() -> bool:
@@ -128,8 +178,14 @@ def ray_available() -> bool:
 
 
 def _run_ray(
-    path: str, seeds: Sequence[int], workers: int, duration_s: float | None, overrides, progress
-) -> list[dict[str, Any]]:
+    path: str,
+    seeds: Sequence[int],
+    workers: int,
+    duration_s: float | None,
+    overrides,
+    progress,
+    records: list[dict[str, Any]],
+) -> None:
     import ray
 
     started = False
@@ -142,12 +198,10 @@ def _run_ray(
     try:
         remote = ray.remote(num_cpus=1)(run_one)
         pending = [remote.remote(path, s, duration_s, overrides) for s in seeds]
-        records = []
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             records.extend(ray.get(done))
             progress()
-        return records
     finally:
         if started:
             ray.shutdown()
@@ -160,6 +214,16 @@ class SweepResult:
     scenario: str
     records: list[dict[str, Any]]
     summary: dict[str, Any]
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep ended by SIGINT / SIGTERM; ``result`` holds the runs that finished and
+    ``signal`` the interrupt that ended it (its workers are already stopped)."""
+
+    def __init__(self, result: SweepResult, signal: KeyboardInterrupt) -> None:
+        super().__init__()
+        self.result = result
+        self.signal = signal
 
 
 def summarise(scenario: str, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -221,19 +285,31 @@ def sweep(
     scenario = with_overrides(scenario, path, **(overrides or {}))
     tick = progress if progress is not None else (lambda: None)
     runner = _run_ray if backend == "ray" else _run_local
-    records = runner(str(path), list(seeds), max(1, int(workers)), duration_s, overrides, tick)
+    records: list[dict[str, Any]] = []
+    try:
+        runner(str(path), list(seeds), max(1, int(workers)), duration_s, overrides, tick, records)
+    except KeyboardInterrupt as e:
+        records.sort(key=lambda r: r["seed"])
+        partial = SweepResult(scenario.name, records, summarise(scenario.name, records))
+        raise SweepInterrupted(partial, e) from None
     records.sort(key=lambda r: r["seed"])
     return SweepResult(scenario.name, records, summarise(scenario.name, records))
 
 
-def write_outputs(result: SweepResult, out_dir: Path, meta: dict[str, Any]) -> tuple[Path, Path]:
-    """Writes ``sweep.json`` (summary, meta, per-seed records) and ``sweep.csv``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+def write_outputs(
+    result: SweepResult, out_dir: Path, meta: dict[str, Any], interrupted: bool = False
+) -> tuple[Path, Path]:
+    """Writes ``sweep.json`` (summary, meta, per-seed records; ``"interrupted": true``
+    for a partial sweep) and ``sweep.csv``, each atomically."""
     js, cs = out_dir / "sweep.json", out_dir / "sweep.csv"
-    write_json(js, {"summary": result.summary, "meta": meta, "runs": result.records})
-    with cs.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(RUN_FIELDS)
-        for r in result.records:
-            w.writerow([r.get(k) for k in RUN_FIELDS])
+    doc: dict[str, Any] = {"summary": result.summary, "meta": meta, "runs": result.records}
+    if interrupted:
+        doc["interrupted"] = True
+    write_json(js, doc)
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(RUN_FIELDS)
+    for r in result.records:
+        w.writerow([r.get(k) for k in RUN_FIELDS])
+    write_atomic(cs, buf.getvalue())
     return js, cs
