@@ -18,6 +18,7 @@ from conesim.cli.common import (
     fraction_arg,
     int_in,
     load,
+    prepare_out,
     progress_bar,
     seed_arg,
 )
@@ -60,13 +61,17 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise UserError(f"--data: {data / f'{split}.npz'} not found (conesim dataset)")
     if not 1 <= args.threads <= 2:
         raise UserError(f"--threads: must be 1 or 2 (got {args.threads})")
+    out = Path(args.out)
+    # The default is out/train/: the shipped weights are replaced only when --out names them.
+    if out.is_dir():
+        raise UserError(f"--out {out}: is a folder; give the weights file (NAME.pt)")
+    prepare_out(out.resolve().parent, ())  # before training, not after
     cfg = TrainConfig(iterations=args.iterations, threads=args.threads, l1=args.l1)
     with progress_bar("train", args.quiet) as bar:
         task = bar.add_task("iterations", total=args.iterations)
         net, meta = train(
             data, args.seed, cfg, progress=lambda it, _loss: bar.update(task, completed=it)
         )
-    out = Path(args.out)
     save(net, meta, out)
     m = meta.training["metrics"]
     for split, r in m.items():
@@ -214,7 +219,12 @@ def add_perception_verbs(sub: Any) -> None:
         "write the state_dict and its JSON sidecar.",
     )
     t.add_argument("--data", required=True, help="folder with train.npz and validation.npz")
-    t.add_argument("--out", default="assets/models/cone_cnn.pt", help="weights file")
+    t.add_argument(
+        "--out",
+        default="out/train/cone_cnn.pt",
+        help="weights file (default out/train/cone_cnn.pt; the shipped "
+        "assets/models/cone_cnn.pt is only replaced when named here)",
+    )
     t.add_argument("--seed", type=seed_arg, default=0)
     t.add_argument(
         "--iterations", type=int_in(1, 10_000_000), default=2000, help="default 2000 (the thesis)"

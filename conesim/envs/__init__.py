@@ -6,7 +6,15 @@ import first, ``gymnasium.make("conesim.envs:conesim/Slalom-v0")`` imports this 
 itself (Gymnasium's ``module:id`` form).
 """
 
-import gymnasium
+import os
+
+# Headless by default, as the CLI does (conesim.cli.common.setup_gl): EGL where no display
+# exists, set before MuJoCo loads (render() would fail with "an OpenGL platform library
+# has not been loaded"). A MUJOCO_GL you set is left alone.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
+
+import gymnasium  # noqa: E402
 
 #: the env's time limit, applied by Gymnasium's ``TimeLimit``: 40 s at 20 Hz, the same
 #: as :data:`conesim.envs.slalom.MAX_EPISODE_STEPS` (not imported: that loads the loop)

@@ -18,7 +18,9 @@ Everything the agent observes is what the stack knows (the pose *estimate*, the 
 | 0 | steering | ``a0 * steer_lock`` (0.50 rad) | ``a0 * residual_steer_rad`` | rad |
 | 1 | target speed | ``(a1 + 1) / 2 * max_speed_mps`` | ``a1 * residual_speed_mps`` | m/s |
 
-The result is clipped to ``[-steer_lock, steer_lock]`` and ``[0, max_speed_mps]``; the
+Each action component is clipped to ``[-1, 1]``; a NaN or infinite component raises
+``ValueError`` and is not stored (the episode is unchanged and may go on). The result is
+clipped to ``[-steer_lock, steer_lock]`` and ``[0, max_speed_mps]``; the
 eRod's servo delay (0.05 s), steering rate limit (0.8 rad/s) and acceleration / braking
 ramps then apply, as in every closed-loop run.
 
@@ -286,6 +288,9 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("call reset() before step()")
         ep = self._ep
         a0, a1 = np.asarray(action, dtype=np.float64).reshape(2).tolist()
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            # Refused before anything is stored: the episode stays as it was.
+            raise ValueError(f"action must be finite, got [{a0!r}, {a1!r}]")
         a = (min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0))
         ep.actions.append(a)
         loop = ep.loop

@@ -135,6 +135,7 @@ def run_one(scenario_name: str, seed: int, duration_s: float | None = None) -> d
         "first_detection_range_m": [None if np.isnan(x) else round(float(x), 2) for x in first],
         "first_detection_range_median_m": _pct(first, 50),
         "timing_ms": {k: v for k, v in timing.items() if k.startswith(("perception", "lidar"))},
+        **({"aborted": result.metrics["aborted"]} if "aborted" in result.metrics else {}),
     }
 
 
@@ -165,6 +166,9 @@ def aggregate(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "sensor_error_p95_m": max((r["sensor_error_p95_m"] or 0.0) for r in rs),
             "first_detection_range_median_m": _pct(firsts, 50),
         }
+        aborted = sum(bool(r.get("aborted")) for r in rs)
+        if aborted:
+            out[name]["aborted"] = aborted
     return out
 
 
@@ -172,11 +176,24 @@ def compare_baseline(
     summary: dict[str, Any], baseline: dict[str, Any], tolerance: float
 ) -> list[str]:
     """Regressions against a baseline summary: one line per failed check."""
-    fails = []
+    fails = [
+        f"{name}: not in the baseline (nothing to compare; write one with --write-baseline)"
+        for name in summary
+        if name not in baseline
+    ]
     for name, base in baseline.items():
         cur = summary.get(name)
         if cur is None:
             continue
+        bad_now = len(cur["seeds"]) - cur["success"]
+        bad_then = len(base.get("seeds", [])) - base.get("success", 0)
+        if bad_now > bad_then:
+            fails.append(
+                f"{name}: {bad_now} of {len(cur['seeds'])} runs failed "
+                f"(the baseline: {bad_then} of {len(base.get('seeds', []))})"
+            )
+        if cur.get("aborted"):
+            fails.append(f"{name}: {cur['aborted']} run(s) aborted by the watchdog")
         for b, bb in base["bins"].items():
             for key in ("candidate_recall", "detection_recall"):
                 was, now = bb.get(key), cur["bins"].get(b, {}).get(key)

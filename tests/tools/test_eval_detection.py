@@ -55,3 +55,31 @@ def test_baseline_regression_exits_1_and_names_the_bin(short_run, capsys):
 
 def test_bad_scenario_is_exit_2():
     assert main(["eval-detection", "no_such_scenario", "--quiet"]) == 2
+
+
+def test_baseline_checks_fail_for_a_missing_scenario_and_for_failed_runs() -> None:
+    """A baseline that lacks the scenario, or runs that failed, are not "no regression"."""
+    run = {
+        "seeds": [0, 1],
+        "success": 2,
+        "bins": {"0-10m": {"candidate_recall": 1.0, "detection_recall": 1.0, "visible": 5}},
+        "false_cones": 0,
+        "map_recall_passed_min": 1.0,
+    }
+    assert compare_baseline({"slalom_2": run}, {"slalom_2": run}, 0.05) == []
+    (line,) = compare_baseline({"slalom_10": run}, {"slalom_2": run}, 0.05)
+    assert line.startswith("slalom_10: not in the baseline")
+    failed = {**run, "success": 0}
+    (line,) = compare_baseline({"slalom_2": failed}, {"slalom_2": run}, 0.05)
+    assert "2 of 2 runs failed" in line
+    aborted = {**run, "aborted": 1}
+    assert any(
+        "aborted" in f for f in compare_baseline({"slalom_2": aborted}, {"slalom_2": run}, 0.05)
+    )
+
+
+def test_train_default_out_is_not_the_shipped_weights() -> None:
+    from conesim.cli import build_parser
+
+    args = build_parser().parse_args(["train", "--data", "d"])
+    assert "assets" not in args.out and args.out.endswith(".pt")

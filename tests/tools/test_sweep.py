@@ -72,7 +72,11 @@ def test_sweep_cli_schema_and_same_results_for_1_and_2_workers(tmp_path: Path) -
 
 def test_sweep_bad_arguments_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     for args in (["--seeds", "0"], ["--workers", "0"], ["--backend", "mpi"]):
-        assert main(["sweep", SCENARIO, *args, "--out", str(tmp_path)]) == 2, args
+        try:  # argparse checks the numbers (SystemExit), the verb the rest
+            rc = main(["sweep", SCENARIO, *args, "--out", str(tmp_path)])
+        except SystemExit as e:
+            rc = e.code
+        assert rc == 2, args
         lines = capsys.readouterr().err.strip().splitlines()
         assert len(lines) == 1 and args[0] in lines[0]
     assert main(["sweep", "no_such_scenario", "--out", str(tmp_path)]) == 2
