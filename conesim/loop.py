@@ -36,6 +36,7 @@ from sim.sensors.camera import Camera
 from sim.sensors.delay import period_ticks
 from sim.sensors.drift import GnssReceiver, VioDrift
 from sim.sensors.encoders import WheelEncoders
+from sim.sensors.faults import FaultInjector, FaultsConfig, FaultyCamera
 from sim.sensors.ground_truth import (
     GroundTruthDetector,
     GroundTruthDetectorConfig,
@@ -44,6 +45,62 @@ from sim.sensors.ground_truth import (
 from sim.sensors.lidar import PointLabels, Vlp16
 from sim.vehicle import Actuation
 from sim.world import Placement, World, build_world
+
+#: where the cone that ``[faults] cone_add_at_s`` adds waits, and removed cones go (map, m)
+_PARKED_XY_M = (-5000.0, -5000.0)
+
+
+class _ConeEvents:
+    """``[faults] cone_remove_at_s`` / ``cone_add_at_s``: moves a cone body mid-run and
+    tells the referee where it now stands (so the move is not a hit)."""
+
+    def __init__(self, loop: ClosedLoop, faults: FaultsConfig) -> None:
+        self.loop = loop
+        self.faults = faults
+        self.removed: int | None = None
+        self.record: dict[str, Any] = {}
+        n = len(loop.world.cone_body_ids)
+        self._added = n - 1 if faults.cone_add_at_s is not None else None
+        self._remove_at = faults.cone_remove_at_s
+        self._add_at = faults.cone_add_at_s
+        assert loop.faults is not None
+        rng = loop.faults.cone_rng
+        candidates = n - (1 if self._added is not None else 0)
+        self._remove_index = int(rng.integers(candidates)) if candidates > 0 else None
+        self._add_ahead_m = float(rng.uniform(15.0, 25.0))
+        self._add_lateral_m = float(rng.uniform(-1.0, 1.0))
+
+    def step(self) -> None:
+        t = float(self.loop.world.data.time)
+        if self._remove_at is not None and t >= self._remove_at:
+            self._remove_at = None
+            if self._remove_index is not None:
+                self._move(self._remove_index, *_PARKED_XY_M)
+                self.removed = self._remove_index
+                self.record["cone_removed"] = self._remove_index
+        if self._add_at is not None and t >= self._add_at and self._added is not None:
+            self._add_at = None
+            p = self.loop.world.vehicle_pose()
+            c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+            ahead, side = self._add_ahead_m, self._add_lateral_m
+            x, y = p.x_m + c * ahead - s * side, p.y_m + s * ahead + c * side
+            self._move(self._added, x, y)
+            self.record["cone_added"] = [round(x, 3), round(y, 3)]
+
+    def _move(self, i: int, x_m: float, y_m: float) -> None:
+        w = self.loop.world
+        m, d = w.model, w.data
+        body = int(w.cone_body_ids[i])
+        jnt = int(m.body_jntadr[body])
+        if jnt < 0:
+            return
+        qadr, vadr = int(m.jnt_qposadr[jnt]), int(m.jnt_dofadr[jnt])
+        d.qpos[qadr : qadr + 2] = (x_m, y_m)
+        d.qvel[vadr : vadr + 6] = 0.0
+        mujoco.mj_forward(m, d)
+        ref = self.loop.referee
+        ref.initial_cones_xyz_m[i] = d.xpos[body]
+
 
 #: what :meth:`ClosedLoop.control_step` accepts: nothing (the stack's controller), a
 #: command, or a function of the controller's command
@@ -94,16 +151,29 @@ class ClosedLoop:
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else int(seed)
         layout = build_layout(scenario, scenario_path, component_rng(self.seed, "course"))
-        self.world: World = build_world(
-            layout.cones, layout.props, scenario.lighting, scenario.physics
-        )
+        faults = scenario.faults
+        cones = list(layout.cones)
+        if faults.active and faults.cone_add_at_s is not None:
+            # The cone that appears mid-run waits off the course.
+            kind = cones[0].kind if cones else "thesis_cone"
+            cones.append(Placement(kind, *_PARKED_XY_M))
+        self.world: World = build_world(cones, layout.props, scenario.lighting, scenario.physics)
         dt = float(self.world.model.opt.timestep)
         self.control_ticks = period_ticks(control_rate_hz, dt, "control")
         self.actuation = Actuation(self.world)
         stack = scenario.stack_config()
         full = stack.perception.source == "full"
         self._init_cameras(full if sensors is None else bool(sensors))
-        self.autonomy = Autonomy(stack, self.camera if full else None)
+        #: the ``[faults]`` injector; ``None`` when every fault is off (the exact old path)
+        self.faults: FaultInjector | None = None
+        image_source: Any = self.camera
+        if faults.active:
+            seed = self.seed
+            self.faults = FaultInjector(faults, lambda n: component_rng(seed, f"faults/{n}"))
+            if self.camera is not None:
+                image_source = FaultyCamera(self.camera, self.faults, self._now)
+        self._cone_events = _ConeEvents(self, faults) if self.faults is not None else None
+        self.autonomy = Autonomy(stack, image_source if full else None)
         inputs = self.autonomy.inputs
         self.detector: GroundTruthDetector | None = None
         if "detections" in inputs:
@@ -130,6 +200,9 @@ class ClosedLoop:
         self._sensed_tick = -1
         self.log: dict[str, list[Any]] = defaultdict(list)
         self._wall_start = time.perf_counter()
+
+    def _now(self) -> float:
+        return float(self.world.data.time)
 
     def _init_cameras(self, on: bool) -> None:
         """The VLP-16 (a tick hook casts its slices) and the camera, when on."""
@@ -181,20 +254,44 @@ class ClosedLoop:
                     sensor.on_tick()
             now = float(self.world.data.time)
             due = [m for s in self.estimation_sensors for m in s.due(now)]
-            for msg in sorted(due, key=lambda m: m.t_s):  # stable: sensor order breaks ties
-                if isinstance(msg, WheelOdometry):
-                    a.on_odometry(msg)
-                elif isinstance(msg, PoseMeasurement):
-                    a.on_pose(msg)
-                elif isinstance(msg, GnssFix):
-                    a.on_fix(msg)
+            due = sorted(due, key=lambda m: m.t_s)  # stable: sensor order breaks ties
+            if self.faults is not None:
+                due = self.faults.estimation(due, now)
+            self._hand_over(due)
         if self.detector is not None and self.tick % self.detector_ticks == 0:
             t0 = time.perf_counter()
             detections = self.detector.detect()
             self.sim_timing.add("perception", time.perf_counter() - t0)
             a.on_detections(detections)
+        if self.faults is not None:
+            self._deliver_with_faults()
+            return
         if a.perception is not None and self.new_cloud and self.latest_cloud is not None:
             a.on_cloud(self.latest_cloud)
+
+    def _hand_over(self, messages: list) -> None:
+        """Odometry, pose and fix messages to the stack, in the order given."""
+        a = self.autonomy
+        for msg in messages:
+            if isinstance(msg, WheelOdometry):
+                a.on_odometry(msg)
+            elif isinstance(msg, PoseMeasurement):
+                a.on_pose(msg)
+            elif isinstance(msg, GnssFix):
+                a.on_fix(msg)
+
+    def _deliver_with_faults(self) -> None:
+        """The scans through the fault injector (dropped, cut, delayed, re-stamped), and
+        the cone events of ``[faults]``."""
+        assert self.faults is not None and self._cone_events is not None
+        self._cone_events.step()
+        if self.autonomy.perception is None:
+            return
+        now = float(self.world.data.time)
+        if self.new_cloud and self.latest_cloud is not None:
+            self.faults.push_cloud(self.latest_cloud, now)
+        for cloud in self.faults.clouds_due(now):
+            self.autonomy.on_cloud(cloud)
 
     def sense(self):
         """Delivers this tick's messages and runs the stack's update (once per tick: a
@@ -384,6 +481,18 @@ class RunResult:
             "real_time_factor": sim_time / wall_s if wall_s > 0 else None,
             "timing_ms": loop.timing.per_call_ms(),
         }
+        if loop.faults is not None:
+            m["faults"] = {**loop.faults.counts, **loop._cone_events.record}
+            removed = loop._cone_events.removed
+            if removed is not None:  # a cone taken off the course cannot be passed
+                ok = [
+                    sp != 0 and sp == pl and not h
+                    for i, (sp, pl, h) in enumerate(
+                        zip(m["side_passed"], m["side_planned"], m["hit"], strict=True)
+                    )
+                    if i != removed
+                ]
+                m["success"] = bool(ok) and all(ok)
         if loop.aborted is not None:
             m["aborted"] = loop.aborted
         return cls(

@@ -34,6 +34,7 @@ from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
 from conesim.stack.registry import ComponentError
 from conesim.stack.vehicle_model import VehicleModel
 from sim.sensors import SensorsConfig
+from sim.sensors.faults import FaultsConfig
 from sim.world import CONE_KINDS, PROP_KINDS, LightingConfig, PhysicsConfig, Placement
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -159,6 +160,7 @@ class Scenario(_Strict):
     lighting: LightingConfig = LightingConfig()
     physics: PhysicsConfig = PhysicsConfig()
     sensors: SensorsConfig = SensorsConfig()
+    faults: FaultsConfig = FaultsConfig()
     # The car's software: conesim.stack (see stack_config).
     vehicle_model: VehicleModel = VehicleModel()
     perception: PerceptionConfig = PerceptionConfig()
