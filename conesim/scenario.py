@@ -224,7 +224,8 @@ def _old_key(raw: dict) -> tuple[str, str] | None:
     for key in ("perception", "estimation"):
         if key in raw and not isinstance(raw[key], dict):
             v = raw[key]
-            value = f'"{v}"' if isinstance(v, str) else repr(v)
+            value = short(v) if not isinstance(v, str) else f'"{short(v)[1:-1]}"'
+
             return key, f"is now a table: write [{key}] source = {value}"
     for keys, hint in _OLD_KEYS.items():
         if _has(raw, keys):
@@ -269,7 +270,9 @@ def _validate(path: Path, raw: dict) -> Scenario:
 
 def _error(path: Path, lines: list[str]) -> ScenarioError:
     """One :class:`ScenarioError` for ``lines`` (each ``<key>: <what>``) of ``path``."""
-    full = [f"{path}: {line}" for line in lines]
+    # Every line capped: whatever a message quotes, a line stays readable.
+    cap = 4 * MAX_VALUE_CHARS
+    full = [f"{path}: {line if len(line) <= cap else line[: cap - 3] + '...'}" for line in lines]
     more = len(full) - 1
     tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
     return ScenarioError(full[0] + tail, full)
@@ -312,6 +315,10 @@ def _format_errors(err: ValidationError) -> list[str]:
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        if len(msg) > 2 * MAX_VALUE_CHARS:  # pydantic quotes a bad tag inside its message
+            msg = msg[: 2 * MAX_VALUE_CHARS - 3] + "..."
+        if len(key) > 2 * MAX_VALUE_CHARS:  # an unknown key can be long too
+            key = key[: 2 * MAX_VALUE_CHARS - 3] + "..."
         got = e.get("input")
         got_s = "" if isinstance(got, dict | list) or got is None else f" (got {short(got)})"
         lines.append(f"{key or '<top level>'}: {msg}{got_s}")

@@ -57,7 +57,7 @@ def _value(v: Any) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v)
+        return json.dumps("x" * 200_000 if v == LONG else v)
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):
@@ -102,13 +102,17 @@ def _set(d: Any, path: tuple, value: Any, delete: bool = False) -> None:
         d[path[-1]] = value
 
 
+#: stands for a 200 kB string (expanded when the file is written: hypothesis would
+#: otherwise print the whole value in every example's repr)
+LONG = "<200 kB string>"
+
 WEIRD = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([0.0, -0.0, 1e-300, 1e300, -1e300, 0.0015, 7.0, 33.0, 12, 64, 2**63 - 1]),
     st.integers(-(2**64), 2**64),
     st.booleans(),
     st.text(max_size=30),
-    st.sampled_from(["2", "true", "nan", "x" * 200_000, "../../etc/passwd", "/dev/zero"]),
+    st.sampled_from(["2", "true", "nan", LONG, "../../etc/passwd", "/dev/zero"]),
     st.lists(st.integers(-5, 5), max_size=3),
     st.dictionaries(st.sampled_from(["x_m", "y_m", "kind", "zzz"]), st.integers(-3, 3)),
     st.integers(1, 600).map(lambda n: json.loads("[" * n + "]" * n)),
@@ -116,8 +120,8 @@ WEIRD = st.one_of(
 
 
 @st.composite
-def mutated(draw) -> tuple[str, str, str | None]:
-    """(scenario name, mutated TOML text, mutated track CSV text or None)."""
+def mutated(draw) -> tuple[str, dict, tuple[str, float, str], str | None]:
+    """(scenario name, mutated scenario dict, a text edit, mutated track CSV or None)."""
     name = draw(st.sampled_from(sorted(SCENARIOS)))
     path, raw = SCENARIOS[name]
     d = json.loads(json.dumps(raw))
@@ -135,19 +139,9 @@ def mutated(draw) -> tuple[str, str, str | None]:
                 target[key] = draw(WEIRD)
         else:
             _set(d, where, draw(WEIRD), delete=op == "delete")
-    text = to_toml(d)
     edit = draw(st.sampled_from(["none"] * 6 + ["dup_line", "truncate", "bom", "junk"]))
-    lines = text.splitlines(keepends=True)
-    if edit == "dup_line" and lines:
-        i = draw(st.integers(0, len(lines) - 1))
-        lines.insert(i, lines[i])
-        text = "".join(lines)
-    elif edit == "truncate" and text:
-        text = text[: draw(st.integers(0, len(text) - 1))]
-    elif edit == "bom":
-        text = "\ufeff" + text
-    elif edit == "junk":
-        text += draw(st.text(max_size=20))
+    where_frac = draw(st.floats(0.0, 1.0, exclude_max=True))
+    junk = draw(st.text(max_size=20)) if edit == "junk" else ""
     csv = None
     course = raw.get("course", {})
     if course.get("type") == "track" and draw(st.booleans()):
@@ -160,7 +154,25 @@ def mutated(draw) -> tuple[str, str, str | None]:
             cells[j] = draw(st.sampled_from(["nan", "inf", "1e300", "", "x", "-0", "7"]))
             rows[i] = ",".join(cells)
         csv = "\n".join(rows) + "\n"
-    return name, text, csv
+    return name, d, (edit, where_frac, junk), csv
+
+
+def _text(d: dict, edit: tuple[str, float, str]) -> str:
+    """The mutated file: ``d`` as TOML, then one text-level edit."""
+    text = to_toml(d)
+    kind, frac, junk = edit
+    lines = text.splitlines(keepends=True)
+    if kind == "dup_line" and lines:
+        i = int(frac * len(lines))
+        lines.insert(i, lines[i])
+        text = "".join(lines)
+    elif kind == "truncate" and text:
+        text = text[: int(frac * len(text))]
+    elif kind == "bom":
+        text = "\ufeff" + text
+    elif kind == "junk":
+        text += junk
+    return text
 
 
 def _tally(outcome: str) -> None:
@@ -193,7 +205,8 @@ def _write(tmp: Path, name: str, text: str, csv: str | None) -> Path:
 )
 @given(case=mutated())
 def test_mutated_scenarios_validate_in_one_line_or_run_to_the_end(case) -> None:
-    name, text, csv = case
+    name, d, edit, csv = case
+    text = _text(d, edit)
     with tempfile.TemporaryDirectory() as d:
         f = _write(Path(d), name, text, csv)
         out, err = io.StringIO(), io.StringIO()
