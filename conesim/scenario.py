@@ -461,6 +461,9 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.is_file():
         return p
+    if p.exists():
+        what = "a folder" if p.is_dir() else "not a regular file"
+        raise ScenarioError(f"{p}: {what}, not a scenario file")
     cand = SCENARIO_DIR / f"{name_or_path}.toml"
     if cand.is_file():
         return cand

@@ -85,7 +85,14 @@ def test_every_error_is_listed_and_values_are_shortened(tmp_path: Path) -> None:
     assert r.returncode == 2 and r.stdout.count("invalid") == 3, r.stdout
 
 
-@pytest.mark.parametrize("content", [b"", b"\x00" * 100, os.urandom(256), b"\xef\xbb\xbf"])
+SHIPPED = REPO / "assets" / "models" / "cone_cnn.pt"
+
+
+@pytest.mark.parametrize(
+    "content",
+    [b"", b"\x00" * 100, os.urandom(256), b"\xef\xbb\xbf", SHIPPED.read_bytes()[:2000]],
+    ids=["empty", "zeros", "random", "bom", "truncated"],
+)
 def test_weights_that_are_not_weights_are_refused(tmp_path: Path, content: bytes) -> None:
     side = REPO / "assets" / "models" / "cone_cnn.json"
     (tmp_path / "w.pt").write_bytes(content)
@@ -147,3 +154,25 @@ def test_cli_numbers_are_checked(argv: list[str]) -> None:
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2
+
+
+def test_dev_zero_as_a_scenario_is_one_line() -> None:
+    with pytest.raises(ScenarioError, match="not a regular file"):
+        load_scenario("/dev/zero")
+
+
+def test_a_nan_in_a_track_file_never_hangs_a_run(tmp_path: Path) -> None:
+    """Track CSV values are the track reader's to refuse (issue 14); whatever it lets
+    through, the run ends at once (the watchdog) with exit 1 or is refused with exit 2."""
+    (tmp_path / "tracks").mkdir()
+    rows = (REPO / "scenarios" / "tracks" / "acceleration.csv").read_text().splitlines()
+    rows[2] = "blue,nan,1.5,0.0,0.01,0.01,0.0"
+    (tmp_path / "tracks" / "t.csv").write_text("\n".join(rows) + "\n")
+    f = tmp_path / "t.toml"
+    f.write_text('[course]\ntype = "track"\nfile = "tracks/t.csv"\n')
+    r = subprocess.run(
+        [sys.executable, "-m", "conesim", "run", str(f), "--perception", "ground_truth",
+         "--out", str(tmp_path / "out"), "--quiet"],
+        capture_output=True, text=True, cwd=REPO, timeout=120,
+    )  # fmt: skip
+    assert r.returncode in (1, 2) and "Traceback" not in r.stderr, r.stderr[-2000:]
