@@ -270,12 +270,21 @@ def _validate(path: Path, raw: dict) -> Scenario:
 
 def _error(path: Path, lines: list[str]) -> ScenarioError:
     """One :class:`ScenarioError` for ``lines`` (each ``<key>: <what>``) of ``path``."""
-    # Every line capped: whatever a message quotes, a line stays readable.
+    # Every line capped and printable: whatever a message quotes, a line stays one line.
     cap = 4 * MAX_VALUE_CHARS
-    full = [f"{path}: {line if len(line) <= cap else line[: cap - 3] + '...'}" for line in lines]
+    lines = [line if len(line) <= cap else line[: cap - 3] + "..." for line in lines]
+    full = [f"{path}: {_printable(line)}" for line in lines]
     more = len(full) - 1
     tail = f" [and {more} more error{'s' if more > 1 else ''}]" if more else ""
     return ScenarioError(full[0] + tail, full)
+
+
+def _printable(text: str) -> str:
+    """``text`` with control and other unprintable characters escaped (a ``\\x1e`` in a
+    value must not break the line)."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def short(value: object, limit: int = MAX_VALUE_CHARS) -> str:
