@@ -50,6 +50,7 @@ REFUSED = {
         "course.cones: List should have at most 500",
     ),
     "long_name": ('name = "' + "x" * 100_000 + '"\n' + SLALOM, "name: String should have"),
+    "control_char": ('[course]\ntype = "\\u001e"\ncount = 2\n', "Input tag '\\x1e'"),
     "missing_weights": ('[perception]\nweights = "/no/such.pt"\n' + SLALOM, "no such file"),
 }
 
