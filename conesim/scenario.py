@@ -15,17 +15,17 @@ Angles are in degrees in the file (``yaw_deg``) and radians everywhere inside.
 
 from __future__ import annotations
 
-import csv
 import math
 import re
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-import tomllib
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from conesim.course import TrackCourse, TrackError, check_track, track_cones
 from conesim.stack.config import ControllerConfig, EstimationConfig, PlannerConfig, StackConfig
 from conesim.stack.control.pure_pursuit import PurePursuitConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
@@ -121,20 +121,6 @@ class ListCourse(_Strict):
     cones: list[ConeEntry] = Field(min_length=1, max_length=MAX_CONES)
 
 
-class TrackCourse(_Strict):
-    """Cones from a Formula Student track CSV (tag,x,y,direction,x_variance,y_variance,
-    xy_covariance). ``tags`` selects which cones are placed, ``stride`` keeps every
-    n-th; a ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]``
-    is given."""
-
-    type: Literal["track"]
-    file: str
-    tags: list[Literal["blue", "yellow", "orange", "big_orange"]] = ["blue", "yellow"]
-    stride: int = Field(1, ge=1, le=10)
-    first: int = Field(0, ge=0)
-    limit: int = Field(0, ge=0, description="0 = all")
-
-
 Course = Annotated[SlalomCourse | ListCourse | TrackCourse, Field(discriminator="type")]
 
 
@@ -171,14 +157,7 @@ class Scenario(_Strict):
 
     def stack_config(self) -> StackConfig:
         """The stack's tables: what :class:`~conesim.stack.autonomy.Autonomy` is built with."""
-        return StackConfig(
-            perception=self.perception,
-            estimation=self.estimation,
-            mapping=self.mapping,
-            planner=self.planner,
-            controller=self.controller,
-            vehicle_model=self.vehicle_model,
-        )
+        return StackConfig(**{name: getattr(self, name) for name in StackConfig.model_fields})
 
 
 _WHEELBASE = "moved: write [vehicle_model] wheelbase_m"
@@ -494,12 +473,9 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": path.stem})
     if isinstance(scenario.course, TrackCourse):
-        track = _track_path(path, scenario.course.file)
-        if not track.is_file():
-            raise ScenarioError(f"{path}: course.file: no such track file {track}")
         try:
-            read_track_csv(track)
-        except ValueError as e:
+            check_track(scenario.course, path, _given_start(scenario), **_swing(scenario))
+        except TrackError as e:
             raise ScenarioError(f"{path}: course.file: {e}") from None
     return scenario, path
 
@@ -551,40 +527,6 @@ def _toml_message(text: str, err: tomllib.TOMLDecodeError) -> str:
     return msg if len(msg) <= 200 else msg[:197] + "..."
 
 
-def _track_path(scenario_path: Path, file: str) -> Path:
-    p = Path(file)
-    return p if p.is_absolute() else (scenario_path.parent / p).resolve()
-
-
-@dataclass(frozen=True)
-class TrackRow:
-    tag: str
-    x_m: float
-    y_m: float
-    direction_rad: float
-
-
-TRACK_HEADER = ["tag", "x", "y", "direction", "x_variance", "y_variance", "xy_covariance"]
-
-
-def read_track_csv(path: Path) -> list[TrackRow]:
-    """Reads a Formula Student track CSV; raises ValueError with the line on a bad row."""
-    rows: list[TrackRow] = []
-    with path.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        if header is None or [h.strip() for h in header] != TRACK_HEADER:
-            raise ValueError(f"{path}: header must be {','.join(TRACK_HEADER)}")
-        for lineno, row in enumerate(reader, start=2):
-            if not row:
-                continue
-            try:
-                rows.append(TrackRow(row[0].strip(), float(row[1]), float(row[2]), float(row[3])))
-            except (IndexError, ValueError):
-                raise ValueError(f"{path}:{lineno}: bad row {row!r}") from None
-    return rows
-
-
 @dataclass(frozen=True)
 class Layout:
     """A scenario's world in the map frame: cones, props and the course-frame start pose."""
@@ -623,18 +565,26 @@ def _course_cones(
         return cones, None
     if isinstance(course, ListCourse):
         return [(c.kind, c.x_m, c.y_m) for c in course.cones], None
-    rows = read_track_csv(_track_path(scenario_path, course.file))
-    kind_of = {
-        "blue": "fs_small_blue",
-        "yellow": "fs_small_yellow",
-        "orange": "fs_small_orange",
-        "big_orange": "fs_large_orange",
+    return track_cones(course, scenario_path, _given_start(scenario))
+
+
+def _given_start(scenario: Scenario) -> tuple[float, float, float] | None:
+    """``[vehicle.start]`` in the course frame when the file gives it, else ``None``."""
+    if "start" not in scenario.vehicle.model_fields_set:
+        return None
+    st = scenario.vehicle.start
+    return (st.x_m, st.y_m, math.radians(st.yaw_deg))
+
+
+def _swing(scenario: Scenario) -> dict[str, float]:
+    """The planner's pass offset and the tightest curvature the car steers (for the
+    track loader's first-cone check)."""
+    p, c = scenario.planner, scenario.controller.pure_pursuit
+    offset_m = p.line_slalom.offset_m if p.type == "line_slalom" else p.cosine_slalom.offset_m
+    return {
+        "offset_m": offset_m,
+        "max_curvature_1pm": math.tan(c.max_steer_rad) / scenario.vehicle_model.wheelbase_m,
     }
-    picked = [r for r in rows if r.tag in course.tags][course.first :: course.stride]
-    if course.limit:
-        picked = picked[: course.limit]
-    start = next(((r.x_m, r.y_m, r.direction_rad) for r in rows if r.tag == "car_start"), None)
-    return [(kind_of[r.tag], r.x_m, r.y_m) for r in picked], start
 
 
 def build_layout(scenario: Scenario, scenario_path: Path, rng: np.random.Generator) -> Layout:

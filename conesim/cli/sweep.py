@@ -12,7 +12,6 @@ from conesim.cli.common import (
     UserError,
     add_override_args,
     duration_arg,
-    fmt,
     fraction_arg,
     int_in,
     interrupt_exit_code,
@@ -21,6 +20,7 @@ from conesim.cli.common import (
     prepare_out,
     seed_arg,
 )
+from conesim.cli.tables import sweep_table, target_line, wrote_line
 
 
 def add_sweep_verb(sub: Any) -> None:
@@ -29,7 +29,7 @@ def add_sweep_verb(sub: Any) -> None:
         "sweep",
         help="run a scenario over N seeds in parallel; success rate with a 95%% interval",
         description="Run SCENARIO for seeds START..START+N-1 (a local process pool, or Ray "
-        "with --backend ray), print the success rate with its Wilson 95%% interval, cones "
+        "with --backend ray), print the success rate with its Wilson 95 % interval, cones "
         "hit per run and the clearance distribution, and write DIR/sweep.json and "
         "DIR/sweep.csv. Per-seed results do not depend on --workers or --backend. Ray is "
         "only started with --backend ray; a local Ray instance listens on all interfaces.",
@@ -45,7 +45,11 @@ def add_sweep_verb(sub: Any) -> None:
     s.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
     s.add_argument("--duration", type=duration_arg, default=None, help="override duration_s")
     s.add_argument(
-        "--min-success-rate", type=fraction_arg, default=None, help="exit 1 if the rate is below"
+        "--min-success-rate",
+        type=fraction_arg,
+        default=None,
+        metavar="P",
+        help="exit 1 if the success rate is below P (a fraction, e.g. 0.9)",
     )
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_sweep)
@@ -92,11 +96,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         )
         return interrupt_exit_code(e.signal)
     js, cs = write_outputs(result, out, meta)
-    _print_summary(scenario.name, result.summary)
-    Console().print(f"wrote {js} and {cs}", highlight=False)
     s = result.summary
-    low = args.min_success_rate is not None and s["success_rate"] < args.min_success_rate
-    return EXIT_FAILED if low else EXIT_OK
+    Console().print(sweep_table(s))
+    Console().print(wrote_line([js, cs]), highlight=False)
+    if args.min_success_rate is None:
+        return EXIT_OK
+    rate, want = 100 * s["success_rate"], 100 * args.min_success_rate
+    Console().print(target_line("success rate", rate, ">=", want, " %", 0), highlight=False)
+    return EXIT_FAILED if s["success_rate"] < args.min_success_rate else EXIT_OK
 
 
 def _sweep(args: argparse.Namespace, scenario, path, seeds: list[int], sweep):
@@ -123,23 +130,3 @@ def _sweep(args: argparse.Namespace, scenario, path, seeds: list[int], sweep):
             overrides=overrides(args),
         )
     return result
-
-
-def _print_summary(name: str, s: dict[str, Any]) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    lo, hi = s["success_rate_ci95"]
-    t = Table(title=f"{name} - {s['runs']} seeds")
-    t.add_column("metric")
-    t.add_column("value", justify="right")
-    t.add_row("success", f"{s['successes']} / {s['runs']} = {100 * s['success_rate']:.0f} %")
-    t.add_row("95 % interval (Wilson)", f"{100 * lo:.0f} - {100 * hi:.0f} %")
-    t.add_row("cones hit per run (mean)", f"{s['cones_hit_per_run_mean']:.2f}")
-    hist = s["cones_hit_per_run_hist"]
-    t.add_row("runs by cones hit", ", ".join(f"{k}: {v}" for k, v in hist.items()))
-    for name in ("min_clearance_m", "final_position_error_m"):
-        q = s[name]
-        qs = " / ".join(fmt(q[k]) for k in ("p5", "p50", "p95"))
-        t.add_row(f"{name} p5 / p50 / p95", qs)
-    Console().print(t)

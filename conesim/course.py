@@ -1,0 +1,293 @@
+"""Track courses: cones from a Formula Student track file.
+
+``course.type = "track"`` places cones read from a track CSV (the EUFS simulator's format:
+``tag,x,y,direction,x_variance,y_variance,xy_covariance``; tags ``blue``, ``yellow``,
+``orange``, ``big_orange`` and ``car_start``). :class:`TrackCourse` is the ``[course]``
+table, :func:`read_track_csv` the file reader, :func:`track_cones` the cones a scenario
+places and the track's start pose. Errors are :class:`TrackError` with one line naming the
+file (and line); :mod:`conesim.scenario` prefixes the scenario file and key.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import Pose2D
+from conesim.stack.planning.line_order import start_cost, walk_line
+
+log = logging.getLogger(__name__)
+
+#: cones of one tag closer than this (m) are one cone (real files have pairs 6 cm apart)
+COINCIDENT_M = 0.2
+
+TrackTag = Literal["blue", "yellow", "orange", "big_orange"]
+
+#: the cone kind (``sim.world.CONE_KINDS``) placed for each tag
+KIND_OF_TAG = {
+    "blue": "fs_small_blue",
+    "yellow": "fs_small_yellow",
+    "orange": "fs_small_orange",
+    "big_orange": "fs_large_orange",
+}
+
+TRACK_HEADER = ["tag", "x", "y", "direction", "x_variance", "y_variance", "xy_covariance"]
+
+
+class TrackError(ValueError):
+    """A track file that cannot give the course asked for; one line naming the file."""
+
+
+class TrackCourse(BaseModel):
+    """Cones from a Formula Student track CSV (tag,x,y,direction,x_variance,y_variance,
+    xy_covariance). ``tags`` selects which lines are placed; each tag's cones are one
+    line, put in *driving order*: walked from the start pose along the line
+    (:func:`~conesim.stack.planning.line_order.walk_line`; the file's row order does not
+    matter, cones the walk does not reach are left out). ``first`` skips cones along
+    that order, ``stride`` keeps every n-th, ``min_spacing_m`` then drops a cone closer
+    than that (m) to the last one kept (a slalom for the eRod needs about 8 m); a lap
+    that closes ahead of the car ends before a cone that, seen from the start, would
+    come before its first one; ``limit`` keeps at most that many (0 = all). A
+    ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]`` is
+    given (the walk starts there)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    type: Literal["track"]
+    file: str
+    tags: list[TrackTag] = ["blue", "yellow"]
+    stride: int = Field(1, ge=1, le=10)
+    first: int = Field(0, ge=0)
+    limit: int = Field(0, ge=0, description="0 = all")
+    min_spacing_m: float = Field(0.0, ge=0.0, le=100.0)
+
+
+@dataclass(frozen=True)
+class TrackRow:
+    tag: str
+    x_m: float
+    y_m: float
+    direction_rad: float
+    #: the row's line number in the file (the header is line 1)
+    line: int = 0
+
+
+def track_path(scenario_path: Path, file: str) -> Path:
+    """The track file ``file`` names, relative to the scenario file's folder."""
+    p = Path(file)
+    return p if p.is_absolute() else (scenario_path.parent / p).resolve()
+
+
+def read_track_csv(path: Path) -> list[TrackRow]:
+    """Reads a Formula Student track CSV.
+
+    Raises:
+        TrackError: ``<file>:<line>: ...`` on a bad header, a short row, a field that is
+            not a number, or a number that is not finite (``nan``, ``inf``).
+    """
+    rows: list[TrackRow] = []
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None or [h.strip() for h in header] != TRACK_HEADER:
+            raise TrackError(f"{path}: header must be {','.join(TRACK_HEADER)}")
+        for lineno, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            try:
+                x, y, direction = float(row[1]), float(row[2]), float(row[3])
+            except (IndexError, ValueError):
+                raise TrackError(f"{path}:{lineno}: bad row {row!r}") from None
+            if not all(math.isfinite(v) for v in (x, y, direction)):
+                raise TrackError(f"{path}:{lineno}: not a finite number in row {row!r}")
+            rows.append(TrackRow(row[0].strip(), x, y, direction, lineno))
+    return rows
+
+
+def merge_coincident(rows: list[TrackRow], path: Path) -> list[TrackRow]:
+    """``rows`` with every cone closer than :data:`COINCIDENT_M` to an earlier cone of the
+    same tag dropped (the earlier row is kept), with a warning naming the lines."""
+    kept: list[TrackRow] = []
+    for r in rows:
+        twin = next(
+            (
+                k
+                for k in kept
+                if k.tag == r.tag and math.hypot(k.x_m - r.x_m, k.y_m - r.y_m) < COINCIDENT_M
+            ),
+            None,
+        )
+        if twin is None:
+            kept.append(r)
+        else:
+            log.warning(
+                "%s: lines %d and %d: coincident %s cones (%.2f m apart) merged into line %d",
+                path,
+                twin.line,
+                r.line,
+                r.tag,
+                math.hypot(twin.x_m - r.x_m, twin.y_m - r.y_m),
+                twin.line,
+            )
+    return kept
+
+
+@dataclass(frozen=True)
+class TrackLayout:
+    """What a track course places: cones in driving order (course frame) and the start."""
+
+    cones: list[tuple[str, float, float]]
+    start: tuple[float, float, float] | None
+    #: lines of the file of each placed cone
+    lines: list[int]
+
+
+def layout_track(
+    course: TrackCourse,
+    scenario_path: Path,
+    start: tuple[float, float, float] | None = None,
+    *,
+    quiet: bool = False,
+) -> TrackLayout:
+    """The cones a track course places, in driving order, and the track's start pose.
+
+    Args:
+        course: the ``[course]`` table.
+        scenario_path: the scenario file (the track file is relative to it).
+        start: the start pose ``(x_m, y_m, yaw_rad)`` in the course frame when the
+            scenario gives ``[vehicle.start]``; ``None``: the file's ``car_start`` row
+            (or the origin).
+        quiet: no warnings (the loader warned once already).
+
+    Raises:
+        TrackError: one line: no such file, a bad row, a tag the file lacks, fewer than
+            2 cones of a tag, or no cone of a tag ahead of the start.
+    """
+    track = track_path(scenario_path, course.file)
+    if not track.is_file():
+        raise TrackError(f"no such track file {track}")
+    rows = read_track_csv(track)
+    car = next(((r.x_m, r.y_m, r.direction_rad) for r in rows if r.tag == "car_start"), None)
+    walk_from = start if start is not None else (car or (0.0, 0.0, 0.0))
+    pose = Pose2D(*walk_from)
+    if quiet:
+        previous, log.disabled = log.disabled, True
+    try:
+        rows = merge_coincident([r for r in rows if r.tag in course.tags], track) + [
+            r for r in rows if r.tag not in course.tags
+        ]
+    finally:
+        if quiet:
+            log.disabled = previous
+    present = sorted({r.tag for r in rows if r.tag != "car_start"})
+    cones: list[tuple[str, float, float]] = []
+    lines: list[int] = []
+    for tag in course.tags:
+        line = [r for r in rows if r.tag == tag]
+        if not line:
+            raise TrackError(f"{track}: no {tag!r} cones (tags in the file: {', '.join(present)})")
+        if len(line) < 2:
+            raise TrackError(f"{track}: {len(line)} {tag!r} cone (a line needs at least 2)")
+        xy = np.array([[r.x_m, r.y_m] for r in line])
+        order = walk_line(pose, xy)
+        if len(order) == 0:
+            raise TrackError(f"{track}: no {tag!r} cone ahead of the start {walk_from}")
+        if len(order) < len(line) and not quiet:
+            left = sorted(r.line for i, r in enumerate(line) if i not in set(order.tolist()))
+            log.warning(
+                "%s: %d %s cones are not on the line walked from the start (lines %s): left out",
+                track,
+                len(left),
+                tag,
+                ", ".join(map(str, left)),
+            )
+        picked = _spaced([line[i] for i in order][course.first :: course.stride], course)
+        picked = _lap_end(pose, picked)
+        if course.limit:
+            picked = picked[: course.limit]
+        if len(picked) < 2:
+            raise TrackError(
+                f"{track}: first = {course.first}, stride = {course.stride} leave "
+                f"{len(picked)} of the {len(order)} {tag!r} cones on the line (at least 2)"
+            )
+        cones.extend((KIND_OF_TAG[r.tag], r.x_m, r.y_m) for r in picked)
+        lines.extend(r.line for r in picked)
+    return TrackLayout(cones=cones, start=car, lines=lines)
+
+
+def _spaced(rows: list[TrackRow], course: TrackCourse) -> list[TrackRow]:
+    """``rows`` without the cones closer than ``min_spacing_m`` to the last one kept."""
+    kept: list[TrackRow] = []
+    for r in rows:
+        if not kept or math.hypot(r.x_m - kept[-1].x_m, r.y_m - kept[-1].y_m) >= (
+            course.min_spacing_m
+        ):
+            kept.append(r)
+    return kept
+
+
+def _lap_end(pose: Pose2D, rows: list[TrackRow]) -> list[TrackRow]:
+    """``rows`` up to (without) the first cone after the first that, seen from the start,
+    would come before the first cone (the end of a lap that closes ahead of the car: any
+    planner would take it for the first cone)."""
+    if len(rows) < 2:
+        return rows
+    cost = start_cost(pose, np.array([[r.x_m, r.y_m] for r in rows]))
+    before = np.flatnonzero(cost[1:] < cost[0])
+    return rows[: int(before[0]) + 1] if len(before) else rows
+
+
+def first_cone_reach_m(lateral_m: float, offset_m: float, max_curvature_1pm: float) -> float:
+    """How far ahead (m) a cone ``lateral_m`` to the side must be for a path from the
+    start to swing ``offset_m`` beside it on the easier side, curving at most
+    ``max_curvature_1pm`` (the thesis' start cosine: peak curvature ``2.1 Y / X^2``, ``Y``
+    the lateral move, so ``X = sqrt(2.1 Y / kappa)``)."""
+    move_m = max(offset_m - abs(lateral_m), 0.0)
+    return math.sqrt(2.1 * move_m / max_curvature_1pm)
+
+
+def check_track(
+    course: TrackCourse,
+    scenario_path: Path,
+    start: tuple[float, float, float] | None = None,
+    *,
+    offset_m: float = 2.0,
+    max_curvature_1pm: float = math.tan(0.5) / 2.1,
+) -> TrackLayout:
+    """The track layout, checked: raises :class:`TrackError` unless the file gives the
+    course and the first cone of each line is far enough ahead of the start to swing
+    ``offset_m`` beside it (:func:`first_cone_reach_m`). Warns (logger
+    ``conesim.course``) about merged and left-out cones."""
+    lay = layout_track(course, scenario_path, start)
+    sx, sy, syaw = start if start is not None else (lay.start or (0.0, 0.0, 0.0))
+    pose = Pose2D(sx, sy, syaw)
+    n_per_tag = len(lay.cones) // max(len(course.tags), 1)
+    heads = range(0, len(lay.cones), max(n_per_tag, 1)) if len(course.tags) == 1 else [0]
+    for i in heads:
+        _, x, y = lay.cones[i]
+        ahead_m, lateral_m = pose.transform_to_base(np.array([[x, y]]))[0].tolist()
+        need_m = first_cone_reach_m(lateral_m, offset_m, max_curvature_1pm)
+        if ahead_m < need_m:
+            raise TrackError(
+                f"{track_path(scenario_path, course.file)}:{lay.lines[i]}: the first cone is "
+                f"{ahead_m:.2f} m ahead of the start and {lateral_m:+.2f} m to the side; the "
+                f"planner needs {need_m:.2f} m to swing {offset_m:.1f} m beside it "
+                "(raise course.first or move the start)"
+            )
+    return lay
+
+
+def track_cones(
+    course: TrackCourse, scenario_path: Path, start: tuple[float, float, float] | None = None
+) -> tuple[list[tuple[str, float, float]], tuple[float, float, float] | None]:
+    """The cones ``(kind, x_m, y_m)`` in driving order in the course frame and the
+    file's ``car_start`` pose (quiet: :func:`check_track` warned at load)."""
+    lay = layout_track(course, scenario_path, start, quiet=True)
+    return lay.cones, lay.start
