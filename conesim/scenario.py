@@ -228,7 +228,7 @@ def _validate(path: Path, raw: dict) -> Scenario:
     lines = _raw_errors(raw)
     if not lines:
         try:
-            scenario = Scenario.model_validate(raw, strict=True)
+            scenario = Scenario.model_validate(_no_negative_zero(raw), strict=True)
         except ValidationError as e:
             lines = _format_errors(e)
         except RecursionError:
@@ -290,6 +290,18 @@ def _raw_errors(raw: object, key: str = "", depth: int = 0) -> list[str]:
         if out and out[-1].endswith("levels"):
             return out[-1:]
     return out
+
+
+def _no_negative_zero(raw: object) -> object:
+    """``raw`` with every ``-0.0`` as ``0.0`` (``x_jitter_m = -0.0`` passes ``ge=0`` and
+    then ``rng.uniform(0.0, -0.0)`` raises); nothing else changes."""
+    if isinstance(raw, float):
+        return raw + 0.0
+    if isinstance(raw, dict):
+        return {k: _no_negative_zero(v) for k, v in raw.items()}
+    if isinstance(raw, list):
+        return [_no_negative_zero(v) for v in raw]
+    return raw
 
 
 def _format_errors(err: ValidationError) -> list[str]:

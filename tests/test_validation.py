@@ -8,10 +8,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conesim.loop import ClosedLoop
-from conesim.scenario import MAX_VALUE_CHARS, ScenarioError, load_scenario
+from conesim.scenario import MAX_VALUE_CHARS, ScenarioError, build_layout, load_scenario
 
 REPO = Path(__file__).resolve().parents[1]
 SLALOM = '[course]\ntype = "slalom"\ncount = 2\n'
@@ -113,6 +114,14 @@ def test_weights_without_sidecar_name_the_sidecar(tmp_path: Path) -> None:
     f.write_text(f'[perception]\nweights = "{w}"\n' + SLALOM)
     with pytest.raises(ScenarioError, match=r"no sidecar .*w\.json"):
         load_scenario(f)
+
+
+def test_negative_zero_jitter_runs(tmp_path: Path) -> None:
+    """Found by the fuzz: ``-0.0`` passed ``ge=0`` and ``rng.uniform`` then raised."""
+    f = tmp_path / "z.toml"
+    f.write_text(SLALOM + "lateral_jitter_m = -0.0\nspacing_jitter_m = -0.0\n")
+    scenario, p = load_scenario(f)
+    assert len(build_layout(scenario, p, np.random.default_rng(0)).cones) == 2
 
 
 def test_a_bom_is_read(tmp_path: Path) -> None:
