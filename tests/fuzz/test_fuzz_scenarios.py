@@ -57,6 +57,10 @@ def _value(v: Any) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
+        deep = re.fullmatch(r"<(\d+) deep>", v)
+        if deep:  # an array nested that deep (written here: no recursion in the writer)
+            n = int(deep.group(1))
+            return "[" * n + "]" * n
         return json.dumps("x" * 200_000 if v == LONG else v)
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
@@ -115,7 +119,7 @@ WEIRD = st.one_of(
     st.sampled_from(["2", "true", "nan", LONG, "../../etc/passwd", "/dev/zero"]),
     st.lists(st.integers(-5, 5), max_size=3),
     st.dictionaries(st.sampled_from(["x_m", "y_m", "kind", "zzz"]), st.integers(-3, 3)),
-    st.integers(1, 600).map(lambda n: json.loads("[" * n + "]" * n)),
+    st.integers(1, 600).map(lambda n: f"<{n} deep>"),
 )
 
 
