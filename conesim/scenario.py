@@ -485,10 +485,17 @@ def load_scenario(name_or_path: str | Path) -> tuple[Scenario, Path]:
     if not scenario.name:
         scenario = scenario.model_copy(update={"name": path.stem})
     if isinstance(scenario.course, TrackCourse):
+        if not scenario.course.tags:
+            raise ScenarioError(f"{path}: course.tags: give at least one tag (got [])")
         try:
             check_track(scenario.course, path, _given_start(scenario), **_swing(scenario))
         except TrackError as e:
             raise ScenarioError(f"{path}: course.file: {e}") from None
+        except (IndexError, ValueError, ArithmeticError) as e:  # a safety net: one line
+            why = f"{type(e).__name__}: {e}"
+            raise ScenarioError(
+                f"{path}: course: the track gives no course ({short(why)})"
+            ) from None
     return scenario, path
 
 

@@ -186,3 +186,16 @@ def test_a_nan_in_a_track_file_never_hangs_a_run(tmp_path: Path) -> None:
         capture_output=True, text=True, cwd=REPO, timeout=120,
     )  # fmt: skip
     assert r.returncode in (1, 2) and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("select", ["tags = []", "first = 100000"])
+def test_a_track_course_with_no_cones_is_one_line(tmp_path: Path, select: str) -> None:
+    """Found by the fuzz (a course with zero cones was an IndexError)."""
+    (tmp_path / "tracks").mkdir()
+    csv = (REPO / "scenarios" / "tracks" / "acceleration.csv").read_text()
+    (tmp_path / "tracks" / "t.csv").write_text(csv)
+    f = tmp_path / "t.toml"
+    f.write_text(f'[course]\ntype = "track"\nfile = "tracks/t.csv"\n{select}\n')
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(f)
+    assert str(e.value).startswith(f"{f}: course") and "\n" not in str(e.value)
