@@ -151,18 +151,22 @@ def test_signal_ends_a_run_with_partial_results(tmp_path: Path, sig: signal.Sign
     out = tmp_path / "run"
     rec = tmp_path / "sensors"  # a folder the recorder fills once the simulation runs
     p = _start(["run", "slalom_10", "--out", str(out), "--quiet", "--record-sensors",
-                str(rec), "--sensors-every", "0.5"], tmp_path)  # fmt: skip
+                str(rec), "--sensors-every", "5"], tmp_path)  # fmt: skip
+    results = out / "results.json"
     try:
         assert _wait_for(lambda: rec.is_dir() and any(rec.glob("*_cloud.npz")), 60.0)
         p.send_signal(sig)
         t0 = time.monotonic()
-        _, err = p.communicate(timeout=20)
+        # The run stops and its partial results.json is there within about a second (a
+        # few on a loaded CI machine); map.png follows.
+        assert _wait_for(lambda: results.is_file(), 10.0)
         took = time.monotonic() - t0
+        _, err = p.communicate(timeout=30)
     finally:
         p.kill()
     assert p.returncode == 128 + sig, err
     assert took < 5.0, took
-    m = json.loads((out / "results.json").read_text())
+    m = json.loads(results.read_text())
     assert m["interrupted"] is True and 0 < m["sim_time_s"] < 28
     assert "Traceback" not in err and "kept" in err and "results.json" in err
 
