@@ -14,7 +14,14 @@ import argparse
 import sys
 
 from conesim.cli.browse import add_browse_verbs
-from conesim.cli.common import EXIT_BAD_INPUT, UserError, setup_gl
+from conesim.cli.common import (
+    EXIT_BAD_INPUT,
+    OneLineParser,
+    UserError,
+    install_signal_handlers,
+    interrupt_exit_code,
+    setup_gl,
+)
 from conesim.cli.perception import add_perception_verbs
 from conesim.cli.replay import add_replay_verb
 from conesim.cli.run import add_run_verbs
@@ -55,12 +62,14 @@ class _Version(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="conesim",
         description="Closed-loop LiDAR + camera cone-slalom testbed on MuJoCo.",
     )
     p.add_argument("--version", action=_Version, help="print the versions and exit")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
+    )
     add_run_verbs(sub)  # run, validate
     add_browse_verbs(sub)  # list, show
     add_sweep_verb(sub)
@@ -72,6 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``conesim`` console script."""
     setup_gl()
+    install_signal_handlers()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -79,8 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"conesim: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (common.Terminated)
+        print("conesim: interrupted", file=sys.stderr)
+        return interrupt_exit_code(e)
 
 
 if __name__ == "__main__":

@@ -11,8 +11,14 @@ from conesim.cli.common import (
     EXIT_OK,
     UserError,
     add_override_args,
+    duration_arg,
+    fraction_arg,
+    int_in,
+    interrupt_exit_code,
     load,
     overrides,
+    prepare_out,
+    seed_arg,
 )
 from conesim.cli.tables import sweep_table, target_line, wrote_line
 
@@ -29,16 +35,18 @@ def add_sweep_verb(sub: Any) -> None:
         "only started with --backend ray; a local Ray instance listens on all interfaces.",
     )
     s.add_argument("scenario", metavar="SCENARIO")
-    s.add_argument("--seeds", type=int, default=30, help="number of seeds (default 30)")
+    s.add_argument(
+        "--seeds", type=int_in(1, 1_000_000), default=30, help="number of seeds (default 30)"
+    )
     add_override_args(s)
-    s.add_argument("--seed-start", type=int, default=0, help="first seed (default 0)")
-    s.add_argument("--workers", type=int, default=2, help="parallel runs (default 2)")
+    s.add_argument("--seed-start", type=seed_arg, default=0, help="first seed (default 0)")
+    s.add_argument("--workers", type=int_in(1, 256), default=2, help="parallel runs (default 2)")
     s.add_argument("--backend", default="local", help="local (default) or ray")
     s.add_argument("--out", default="out/sweep", help="output folder (default: out/sweep)")
-    s.add_argument("--duration", type=float, default=None, help="override duration_s")
+    s.add_argument("--duration", type=duration_arg, default=None, help="override duration_s")
     s.add_argument(
         "--min-success-rate",
-        type=float,
+        type=fraction_arg,
         default=None,
         metavar="P",
         help="exit 1 if the success rate is below P (a fraction, e.g. 0.9)",
@@ -66,13 +74,42 @@ def _check_sweep_args(args: argparse.Namespace) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
 
-    from conesim.tools.sweep import sweep, write_outputs
+    from conesim.tools.sweep import SweepInterrupted, sweep, write_outputs
 
     _check_sweep_args(args)
     scenario, path = load(args.scenario, args)
     seeds = list(range(args.seed_start, args.seed_start + args.seeds))
+    out = Path(args.out)
+    prepare_out(out, ("sweep.json", "sweep.csv"))  # before any run starts
+    meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
+    meta["overrides"] = overrides(args)
+    meta["backend"] = args.backend
+    try:
+        result = _sweep(args, scenario, path, seeds, sweep)
+    except SweepInterrupted as e:  # SIGINT / SIGTERM: the workers are stopped already
+        js, cs = write_outputs(e.result, out, meta, interrupted=True)
+        Console(stderr=True).print(
+            f"interrupted after {len(e.result.records)} of {len(seeds)} runs; kept {js} and "
+            f'{cs} (partial, "interrupted": true)',
+            highlight=False,
+        )
+        return interrupt_exit_code(e.signal)
+    js, cs = write_outputs(result, out, meta)
+    s = result.summary
+    Console().print(sweep_table(s))
+    Console().print(wrote_line([js, cs]), highlight=False)
+    if args.min_success_rate is None:
+        return EXIT_OK
+    rate, want = 100 * s["success_rate"], 100 * args.min_success_rate
+    Console().print(target_line("success rate", rate, ">=", want, " %", 0), highlight=False)
+    return EXIT_FAILED if s["success_rate"] < args.min_success_rate else EXIT_OK
+
+
+def _sweep(args: argparse.Namespace, scenario, path, seeds: list[int], sweep):
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
     with Progress(
         f"[bold]{scenario.name}[/bold] sweep",
         BarColumn(),
@@ -92,15 +129,4 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             lambda: bar.advance(task),
             overrides=overrides(args),
         )
-    meta = {"scenario_file": str(path), "seeds": seeds, "workers": args.workers}
-    meta["overrides"] = overrides(args)
-    meta["backend"] = args.backend
-    js, cs = write_outputs(result, Path(args.out), meta)
-    s = result.summary
-    Console().print(sweep_table(s))
-    Console().print(wrote_line([js, cs]), highlight=False)
-    if args.min_success_rate is None:
-        return EXIT_OK
-    rate, want = 100 * s["success_rate"], 100 * args.min_success_rate
-    Console().print(target_line("success rate", rate, ">=", want, " %", 0), highlight=False)
-    return EXIT_FAILED if s["success_rate"] < args.min_success_rate else EXIT_OK
+    return result

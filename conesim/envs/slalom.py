@@ -18,7 +18,9 @@ Everything the agent observes is what the stack knows (the pose *estimate*, the 
 | 0 | steering | ``a0 * steer_lock`` (0.50 rad) | ``a0 * residual_steer_rad`` | rad |
 | 1 | target speed | ``(a1 + 1) / 2 * max_speed_mps`` | ``a1 * residual_speed_mps`` | m/s |
 
-The result is clipped to ``[-steer_lock, steer_lock]`` and ``[0, max_speed_mps]``; the
+Each action component is clipped to ``[-1, 1]``; a NaN or infinite component raises
+``ValueError`` and is not stored (the episode is unchanged and may go on). The result is
+clipped to ``[-steer_lock, steer_lock]`` and ``[0, max_speed_mps]``; the
 eRod's servo delay (0.05 s), steering rate limit (0.8 rad/s) and acceleration / braking
 ramps then apply, as in every closed-loop run.
 
@@ -123,10 +125,17 @@ from gymnasium import spaces
 
 from conesim.loop import ClosedLoop
 from conesim.msgs import VehicleCommand, wrap_angle
-from conesim.scenario import SCENARIO_DIR, Scenario, ScenarioError, load_scenario, with_overrides
+from conesim.scenario import (
+    ENV_CONTROL_RATE_HZ,
+    SCENARIO_DIR,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    with_overrides,
+)
 from conesim.stack.control.path_cursor import PathCursor
 
-CONTROL_RATE_HZ = 20.0
+CONTROL_RATE_HZ = ENV_CONTROL_RATE_HZ
 MAX_EPISODE_STEPS = 800  # 40 s at 20 Hz, slalom_10's duration
 _PATH_WINDOW_M = 12.0  # forward search window for the car's projection on the path
 _OBS_SPEED_MPS = (-5.0, 40.0)
@@ -279,6 +288,9 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("call reset() before step()")
         ep = self._ep
         a0, a1 = np.asarray(action, dtype=np.float64).reshape(2).tolist()
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            # Refused before anything is stored: the episode stays as it was.
+            raise ValueError(f"action must be finite, got [{a0!r}, {a1!r}]")
         a = (min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0))
         ep.actions.append(a)
         loop = ep.loop
