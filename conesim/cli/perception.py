@@ -48,7 +48,7 @@ def cmd_dataset(args: argparse.Namespace) -> int:
         )
     path = write_split(Path(args.out), args.split, arrays, meta)
     Console().print(dataset_table(meta))
-    Console().print(wrote_line([path]), highlight=False)
+    Console().print(wrote_line([path]), highlight=False, soft_wrap=True)
     return EXIT_OK
 
 
@@ -76,7 +76,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
     save(net, meta, out)
     Console().print(training_table(meta.training["metrics"], meta.threshold))
-    Console().print(wrote_line([out]), highlight=False)
+    Console().print(wrote_line([out]), highlight=False, soft_wrap=True)
     return EXIT_OK
 
 
@@ -103,7 +103,7 @@ def cmd_eval_classifiers(args: argparse.Namespace) -> int:
     written = [out / "classifiers.json", out / "classifiers.md", out / "roc.png"]
     if args.split == "validation":
         written += crop_grids(data, out)
-    Console().print(wrote_line(written), highlight=False)
+    Console().print(wrote_line(written), highlight=False, soft_wrap=True)
     return EXIT_OK
 
 
@@ -136,7 +136,7 @@ def cmd_eval_detection(args: argparse.Namespace) -> int:
     if args.write_baseline:
         write_json(Path(args.write_baseline), summary)
         written.append(Path(args.write_baseline))
-    Console().print(wrote_line(written), highlight=False)
+    Console().print(wrote_line(written), highlight=False, soft_wrap=True)
     if baseline is not None:
         fails = compare_baseline(summary, baseline, args.tolerance)
         for f in fails:

@@ -134,7 +134,7 @@ def _run(args: argparse.Namespace, scenario, path, out: Path, console, viz: dict
     if bag is not None:
         written.append(bag.close())
     Console().print(run_table(m))
-    Console().print(wrote_line(written), highlight=False)
+    Console().print(wrote_line(written), highlight=False, soft_wrap=True)
     if "aborted" in m:
         console.print(f"run aborted: {m['aborted']}", highlight=False)
         return EXIT_FAILED

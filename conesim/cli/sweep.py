@@ -98,7 +98,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     js, cs = write_outputs(result, out, meta)
     s = result.summary
     Console().print(sweep_table(s))
-    Console().print(wrote_line([js, cs]), highlight=False)
+    Console().print(wrote_line([js, cs]), highlight=False, soft_wrap=True)
     if args.min_success_rate is None:
         return EXIT_OK
     rate, want = 100 * s["success_rate"], 100 * args.min_success_rate
