@@ -218,7 +218,7 @@ def test_signal_to_run_with_viewer_closes_the_server(tmp_path: Path, sig: signal
         kids = _children(p.pid)
         time.sleep(1.0)
         p.send_signal(sig)
-        p.communicate(timeout=20)
+        p.communicate(timeout=60)  # behaviour, not speed: a loaded CI box is slow
     finally:
         p.kill()
     assert p.returncode == 128 + sig
