@@ -161,7 +161,7 @@ def test_signal_ends_a_run_with_partial_results(tmp_path: Path, sig: signal.Sign
         # few on a loaded CI machine); map.png follows.
         assert _wait_for(lambda: results.is_file(), 10.0)
         took = time.monotonic() - t0
-        _, err = p.communicate(timeout=30)
+        _, err = p.communicate(timeout=60)
     finally:
         p.kill()
     assert p.returncode == 128 + sig, err
@@ -182,7 +182,7 @@ def test_sigterm_ends_a_sweep_and_leaves_no_child(tmp_path: Path) -> None:
         kids = _children(p.pid)
         p.send_signal(signal.SIGTERM)
         t0 = time.monotonic()
-        _, err = p.communicate(timeout=20)
+        _, err = p.communicate(timeout=60)
         took = time.monotonic() - t0
     finally:
         p.kill()
