@@ -8,12 +8,19 @@ from pathlib import Path
 from typing import Any
 
 from conesim.cli.common import (
+    DURATION_MAX_S,
     EXIT_BAD_INPUT,
     EXIT_FAILED,
     EXIT_OK,
     UserError,
     add_override_args,
+    duration_arg,
+    float_in,
+    int_in,
+    interrupt_exit_code,
     load,
+    prepare_out,
+    seed_arg,
 )
 from conesim.cli.tables import run_table, wrote_line
 from conesim.jsonio import write_json
@@ -23,42 +30,75 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.markup import escape
 
+    from conesim.scenario import MAX_ERROR_LINES, ScenarioError, load_scenario
+
     console = Console(soft_wrap=True)
     bad = 0
     for f in args.files:
         try:
-            scenario, path = load(f)
-        except UserError as e:
-            console.print(f"[red]invalid[/red] {escape(str(e))}", highlight=False)
+            scenario, path = load_scenario(f)
+        except ScenarioError as e:
+            # Every error, one line each (capped: a generated file can have thousands).
+            for line in e.lines[:MAX_ERROR_LINES]:
+                console.print(f"[red]invalid[/red] {escape(line)}", highlight=False)
+            if len(e.lines) > MAX_ERROR_LINES:
+                more = len(e.lines) - MAX_ERROR_LINES
+                console.print(f"[red]invalid[/red] {f}: ... and {more} more", highlight=False)
             bad += 1
             continue
         console.print(f"[green]ok[/green] {path} ({scenario.name})", highlight=False)
     return EXIT_BAD_INPUT if bad else EXIT_OK
 
 
+#: the files a run writes into ``--out`` (an old run's are removed before a new one starts)
+RUN_FILES = ("results.json", "map.png", "timeline.png", "camera.png")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    scenario, path = load(args.scenario, args)
+    console = Console(stderr=True)
+    out = Path(args.out)
+    # Every output place is checked before the simulation starts.
+    prepare_out(out, RUN_FILES)
+    if args.record:
+        prepare_out(Path(args.record).resolve().parent, (), "--record")
+        if Path(args.record).is_dir():
+            raise UserError(f"--record {args.record}: is a folder, not a file")
+    if args.record_sensors:
+        prepare_out(Path(args.record_sensors), (), "--record-sensors")
+    viz: dict[str, Any] = {}
+    try:
+        return _run(args, scenario, path, out, console, viz)
+    finally:  # also on SIGINT / SIGTERM: no meshcat server left listening
+        if viz.get("viewer") is not None:
+            viz["viewer"].close()
+
+
+def _run(args: argparse.Namespace, scenario, path, out: Path, console, viz: dict) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from conesim.loop import ClosedLoop
     from conesim.viz.map_plot import plot_map
 
-    scenario, path = load(args.scenario, args)
-    if args.duration is not None and args.duration <= 0:
-        raise UserError(f"--duration: must be > 0 seconds (got {args.duration})")
-    console = Console(stderr=True)
     observers = []
     if args.record_sensors:
-        if args.sensors_every <= 0:
-            raise UserError(f"--sensors-every: must be > 0 seconds (got {args.sensors_every})")
         observers.append(SensorRecorder(Path(args.record_sensors), args.sensors_every))
-    viz = _viz_observers(args, console)
+    viz.update(_viz_observers(args, console))
     observers.extend(viz.values())
-    want_sensors = bool(args.record_sensors or args.viewer or args.record)
+    bag = _bag_recorder(args, scenario)
+    if bag is not None:
+        observers.append(bag)
+    want_sensors = bool(args.record_sensors or args.viewer or args.record or args.bag)
     loop = ClosedLoop(
         scenario, path, seed=args.seed, observers=observers, sensors=True if want_sensors else None
     )
+    if bag is not None:
+        bag.attach(loop)
     duration = scenario.duration_s if args.duration is None else args.duration
+    interrupted: KeyboardInterrupt | None = None
     with Progress(
         TextColumn(f"[bold]{scenario.name}[/bold] seed {loop.seed}"),
         BarColumn(),
@@ -69,16 +109,49 @@ def cmd_run(args: argparse.Namespace) -> int:
         disable=args.quiet,
     ) as bar:
         task = bar.add_task("run", total=duration)
-        result = loop.run(duration, progress=lambda t, _d: bar.update(task, completed=t))
-    out = Path(args.out)
-    write_json(out / "results.json", result.metrics)
+        try:
+            result = loop.run(duration, progress=lambda t, _d: bar.update(task, completed=t))
+        except KeyboardInterrupt as e:  # SIGINT or SIGTERM: keep what the run has so far
+            interrupted = e
+            result = loop.result()
+    m = result.metrics
+    if interrupted is not None:
+        m["interrupted"] = True
+        write_json(out / "results.json", m)
+        kept = [out / "results.json", plot_map(result, out / "map.png")]
+        if bag is not None:  # the messages so far, as a finished bag
+            kept.append(bag.close())
+        console.print(
+            f"interrupted at {m['sim_time_s']:.1f} s simulated; kept "
+            f'{", ".join(str(k) for k in kept)} (partial, "interrupted": true)',
+            highlight=False,
+        )
+        return interrupt_exit_code(interrupted)
+    write_json(out / "results.json", m)
     plot_map(result, out / "map.png")
     written = [out / "results.json", out / "map.png", *_write_viz(viz, loop, out, console)]
     written += [o.summary() for o in observers if isinstance(o, SensorRecorder)]
-    Console().print(run_table(result.metrics))
-    Console().print(wrote_line(written), highlight=False)
+    if bag is not None:
+        written.append(bag.close())
+    Console().print(run_table(m))
+    Console().print(wrote_line(written), highlight=False, soft_wrap=True)
+    if "aborted" in m:
+        console.print(f"run aborted: {m['aborted']}", highlight=False)
+        return EXIT_FAILED
     _keep_viewer_open(viz.get("viewer"), console)
-    return EXIT_OK if (result.metrics["success"] or not args.check) else EXIT_FAILED
+    return EXIT_OK if (m["success"] or not args.check) else EXIT_FAILED
+
+
+def _bag_recorder(args: argparse.Namespace, scenario: Any):
+    """The ``--bag`` observer (:class:`conesim.io.bag.BagRecorder`), or None."""
+    if not args.bag:
+        return None
+    from conesim.io.bag import BagRecorder
+
+    try:
+        return BagRecorder(Path(args.bag), scenario.bag, args.bag_storage)
+    except (ValueError, FileExistsError) as e:
+        raise UserError(f"--bag: {e}") from None
 
 
 def _viz_observers(args: argparse.Namespace, console) -> dict[str, Any]:
@@ -197,7 +270,7 @@ def add_run_verbs(sub: Any) -> None:
         "detections over time); --record and --record-sensors write more.",
     )
     r.add_argument("scenario", metavar="SCENARIO", help="a scenario file, or a name (conesim list)")
-    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--seed", type=seed_arg, default=None, help="override the scenario's seed")
     add_override_args(r)
     r.add_argument(
         "--out",
@@ -205,7 +278,9 @@ def add_run_verbs(sub: Any) -> None:
         metavar="DIR",
         help="output folder for results.json, map.png, camera.png, timeline.png (default: out/run)",
     )
-    r.add_argument("--duration", type=float, default=None, metavar="S", help="override duration_s")
+    r.add_argument(
+        "--duration", type=duration_arg, default=None, metavar="S", help="override duration_s"
+    )
     r.add_argument("--check", action="store_true", help="exit 1 if the run is not a success")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument(
@@ -217,7 +292,7 @@ def add_run_verbs(sub: Any) -> None:
     )
     r.add_argument(
         "--sensors-every",
-        type=float,
+        type=float_in(0.0, DURATION_MAX_S, lo_open=True),
         default=1.0,
         metavar="S",
         help="with --record-sensors: one scan and one frame every S sim seconds (default 1)",
@@ -236,11 +311,25 @@ def add_run_verbs(sub: Any) -> None:
     )
     r.add_argument(
         "--record-every",
-        type=int,
+        type=int_in(1, 1_000_000),
         default=5,
         metavar="N",
         help="with --record: one replay frame every N control periods (default 5 = 10 Hz); "
         "larger makes smaller files",
+    )
+    r.add_argument(
+        "--bag",
+        metavar="FILE",
+        default=None,
+        help="also write the run as a ROS 2 bag (FILE.mcap: one MCAP file Foxglove opens; "
+        "FILE.db3: one sqlite3 file; another name: a rosbag2 directory); topics and rates "
+        "from the scenario's [bag] table",
+    )
+    r.add_argument(
+        "--bag-storage",
+        choices=("mcap", "sqlite3"),
+        default=None,
+        help="storage of --bag (default: from its suffix, else mcap)",
     )
     r.set_defaults(func=cmd_run)
 
