@@ -140,14 +140,26 @@ class ConeCandidate:
     t_s: float
 
 
+#: the Formula Student cone classes (the track files' tags): blue marks the left boundary,
+#: yellow the right, small orange lanes, large orange the start/finish line
+CONE_CLASSES = ("blue", "yellow", "orange", "big_orange")
+
+
 @dataclass(frozen=True)
 class ConeDetection:
-    """A classified cone: its base centre in ``base`` (x, y) and the score that accepted it."""
+    """A classified cone: its base centre in ``base`` (x, y) and the score that accepted it.
+
+    ``cone_class`` is one of :data:`CONE_CLASSES` when the detector tells colours apart
+    (``None``: a cone of unknown class, the thesis' binary detector), ``class_prob`` its
+    probability.
+    """
 
     xy_base_m: np.ndarray
     score: float
     t_s: float
     range_m: float = 0.0
+    cone_class: str | None = None
+    class_prob: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -168,10 +180,14 @@ class Path2D:
         cone_sides: for each mapped cone (in map order), the side of the path the cone
             lies on: +1 left of the path (the car keeps it on its left), -1 right of the
             path, 0 not assigned.
+        speed_mps: the planner's speed profile, one per point, or empty.
     """
 
     xy_map_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     cone_sides: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    #: (N,) a speed profile along the points (m/s), or empty: none (the controller's
+    #: own limits only)
+    speed_mps: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class ImageSource(Protocol):

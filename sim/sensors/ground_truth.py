@@ -20,6 +20,13 @@ from conesim.msgs import ConeDetection, PoseMeasurement
 from sim.world import WORLD_GEOMGROUP, World
 
 _PROBE_HEIGHT_M = 0.15
+#: the class a cone kind is detected as (the thesis' cone has none: a binary detector)
+CLASS_OF_KIND = {
+    "fs_small_blue": "blue",
+    "fs_small_yellow": "yellow",
+    "fs_small_orange": "orange",
+    "fs_large_orange": "big_orange",
+}
 
 
 class GroundTruthDetectorConfig(BaseModel):
@@ -33,7 +40,8 @@ class GroundTruthDetectorConfig(BaseModel):
 
 
 class GroundTruthDetector:
-    """Emits true cone positions in ``base`` for the visible cones."""
+    """Emits true cone positions in ``base`` for the visible cones, with their true
+    class (``CLASS_OF_KIND``; ``None`` for the thesis' cone)."""
 
     def __init__(self, world: World, config: GroundTruthDetectorConfig) -> None:
         self._world = world
@@ -42,6 +50,7 @@ class GroundTruthDetector:
         # Beyond 90 deg either side everything ahead is inside.
         self._tan_half_fov = math.tan(half_fov_rad) if half_fov_rad < math.pi / 2 else 1e300
         self._geomid = np.zeros(1, dtype=np.int32)
+        self._classes = [CLASS_OF_KIND.get(c.kind) for c in world.cones]
 
     def visible_cones(self) -> np.ndarray:
         """Indices of the cones visible from the LiDAR site now."""
@@ -77,9 +86,17 @@ class GroundTruthDetector:
         pose = self._world.vehicle_pose()
         xy_base = pose.transform_to_base(cones[idx])
         t_s = pose.t_s
+        classes = [self._classes[i] for i in idx.tolist()]
         return [
-            ConeDetection(xy_base_m=xy, score=1.0, t_s=t_s, range_m=math.hypot(bx, by))
-            for xy, (bx, by) in zip(xy_base, xy_base.tolist(), strict=True)
+            ConeDetection(
+                xy_base_m=xy,
+                score=1.0,
+                t_s=t_s,
+                range_m=math.hypot(bx, by),
+                cone_class=k,
+                class_prob=1.0 if k is not None else 0.0,
+            )
+            for xy, (bx, by), k in zip(xy_base, xy_base.tolist(), classes, strict=True)
         ]
 
 

@@ -15,6 +15,13 @@ follows the cone), so a dragged cone is not mapped again every metre. Off by def
 the thesis' map, bit for bit (a drifting pose estimate also moves a cone's detections
 away from its first position; following them would hide the ghost cones the thesis saw).
 
+Cone classes (Formula Student colours, :data:`~conesim.msgs.CONE_CLASSES`): every
+detection that carries a class votes for it with its probability, on the mapped cone it
+associates with (the nearest within ``association_radius_m``); a cone's class is the one
+with the most evidence (ties: the class of its first detection), so one misread frame
+does not fix a cone's colour for the run. Detections without a class (the thesis' binary
+detector) vote for nothing: the map is the thesis' one, positions and all.
+
 The map is stored as a list of cone positions; :meth:`ConeMap.grid` renders a raster
 "gridmap" view of it for visualisation and for consumers that want cells.
 """
@@ -26,7 +33,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from conesim.msgs import ConeDetection, Pose2D
+from conesim.msgs import CONE_CLASSES, ConeDetection, Pose2D
 
 
 class ConeMapConfig(BaseModel):
@@ -57,6 +64,13 @@ def transform_detections(pose: Pose2D, xy_base_m: np.ndarray) -> np.ndarray:
         (N, 2) float64 cone positions in ``map`` (m).
     """
     return pose.transform_to_map(np.asarray(xy_base_m, dtype=np.float64).reshape(-1, 2))
+
+
+def detection_classes(detections: Sequence[ConeDetection]) -> np.ndarray:
+    """(N,) int64 index of each detection's class in :data:`~conesim.msgs.CONE_CLASSES`,
+    -1 for a detection without one."""
+    index = {c: k for k, c in enumerate(CONE_CLASSES)}
+    return np.array([index.get(d.cone_class, -1) for d in detections], dtype=np.int64)
 
 
 def associate_new(
@@ -110,6 +124,10 @@ class ConeMap:
         self._first_range_m = np.zeros(0, dtype=np.float64)
         self._last_added_from = np.zeros(0, dtype=np.int64)
         self._last_seen_xy_map_m = np.zeros((0, 2), dtype=np.float64)
+        self._votes = np.zeros((0, len(CONE_CLASSES)), dtype=np.float64)
+        self._first_class = np.zeros(0, dtype=np.int64)
+        #: the last :meth:`add` changed the class of a cone mapped before it
+        self.classes_changed = False
 
     def __len__(self) -> int:
         return len(self._xy_map_m)
@@ -126,6 +144,7 @@ class ConeMap:
         """
         none = np.zeros(0, dtype=np.int64)
         self._last_added_from = none
+        self.classes_changed = False
         if len(detections) == 0:
             return none
         xy_base_m = np.array([d.xy_base_m[:2] for d in detections], dtype=np.float64)
@@ -136,7 +155,9 @@ class ConeMap:
             is_new &= associate_new(self._last_seen_xy_map_m, xy_map_m, radius_m)
             self._follow(xy_map_m[~is_new])
         new = np.flatnonzero(is_new)
+        classes = detection_classes(detections)
         if len(new) == 0:  # the usual case: every detection a known cone
+            self._vote(xy_map_m, classes, detections, is_new)
             return none
         first_index = len(self._xy_map_m)
         self._last_added_from = new
@@ -148,7 +169,68 @@ class ConeMap:
         self._first_range_m = np.concatenate(
             [self._first_range_m, [float(detections[i].range_m) for i in new]]
         )
+        self._votes = np.vstack([self._votes, np.zeros((len(new), len(CONE_CLASSES)))])
+        self._first_class = np.concatenate([self._first_class, classes[new]])
+        self._vote(xy_map_m, classes, detections, is_new, first_index)
         return np.arange(first_index, first_index + len(new), dtype=np.int64)
+
+    def _vote(
+        self,
+        xy_map_m: np.ndarray,
+        classes: np.ndarray,
+        detections: Sequence[ConeDetection],
+        is_new: np.ndarray,
+        first_new: int | None = None,
+    ) -> None:
+        """Adds each classed detection's probability to the votes of its cone: a new
+        cone's own row, a known one's nearest mapped cone within the radius."""
+        voting = np.flatnonzero(classes >= 0)
+        if len(voting) == 0:
+            return
+        old = self._n_old(first_new)
+        before = self.cone_classes[:old]
+        cone = np.full(len(detections), -1, dtype=np.int64)
+        if first_new is not None:
+            cone[np.flatnonzero(is_new)] = np.arange(first_new, len(self._xy_map_m))
+        known = voting[~is_new[voting]]
+        if len(known):
+            rel = xy_map_m[known, None, :] - self._xy_map_m[None, :, :]
+            d = np.hypot(rel[..., 0], rel[..., 1])
+            nearest = d.argmin(axis=1)
+            ok = d[np.arange(len(known)), nearest] <= self.config.association_radius_m
+            cone[known[ok]] = nearest[ok]
+        for i in voting[cone[voting] >= 0].tolist():
+            self._votes[cone[i], classes[i]] += float(detections[i].class_prob)
+        self.classes_changed = bool(np.any(self.cone_classes[:old] != before))
+
+    def _n_old(self, first_new: int | None) -> int:
+        return len(self._xy_map_m) if first_new is None else first_new
+
+    @property
+    def class_votes(self) -> np.ndarray:
+        """(M, C) the summed class probabilities each cone's detections gave, columns in
+        the order of :data:`~conesim.msgs.CONE_CLASSES`."""
+        return self._votes.copy()
+
+    @property
+    def cone_classes(self) -> np.ndarray:
+        """(M,) int64 each cone's class: an index into :data:`~conesim.msgs.CONE_CLASSES`
+        with the most evidence (ties: the first detection's class), -1 when no detection
+        of it had a class."""
+        if len(self._votes) == 0:
+            return np.zeros(0, dtype=np.int64)
+        top = self._votes.max(axis=1)
+        best = self._votes.argmax(axis=1)
+        first = self._first_class
+        rows = np.arange(len(first))
+        keep_first = (first >= 0) & (self._votes[rows, np.maximum(first, 0)] >= top)
+        best = np.where(keep_first, first, best)
+        return np.where(top > 0.0, best, np.where(first >= 0, first, -1)).astype(np.int64)
+
+    @property
+    def cone_class_names(self) -> list[str | None]:
+        """Each cone's class name (:attr:`cone_classes`), ``None`` when unknown."""
+        return [CONE_CLASSES[k] if k >= 0 else None for k in self.cone_classes.tolist()]
 
     def _follow(self, known_xy_map_m: np.ndarray) -> None:
         """Moves each mapped cone's last seen position to the known detection nearest
