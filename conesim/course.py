@@ -29,6 +29,11 @@ log = logging.getLogger(__name__)
 COINCIDENT_M = 0.2
 
 TrackTag = Literal["blue", "yellow", "orange", "big_orange"]
+#: the Formula Student dynamic events a track course can be driven as
+Drive = Literal["trackdrive", "autocross", "skidpad", "acceleration"]
+#: laps of each event (FS rules: trackdrive 10; autocross one lap; skidpad two right, two
+#: left circles; acceleration one run)
+EVENT_LAPS = {"trackdrive": 10, "autocross": 1, "skidpad": 4, "acceleration": 1}
 
 #: the cone kind (``sim.world.CONE_KINDS``) placed for each tag
 KIND_OF_TAG = {
@@ -56,17 +61,40 @@ class TrackCourse(BaseModel):
     that closes ahead of the car ends before a cone that, seen from the start, would
     come before its first one; ``limit`` keeps at most that many (0 = all). A
     ``car_start`` row, if present, sets the start pose unless ``[vehicle.start]`` is
-    given (the walk starts there)."""
+    given (the walk starts there).
+
+    ``drive`` makes the course a Formula Student event (``trackdrive``, ``autocross``,
+    ``skidpad``, ``acceleration``): every cone of the file is placed (all four tags
+    unless ``tags`` is given; ``first``, ``stride``, ``min_spacing_m`` and ``limit`` do not
+    apply), the blue and yellow lines in driving order (the boundaries the referee judges
+    off-course against), and the run is judged as that event over ``laps`` laps (0: the
+    event's, :data:`EVENT_LAPS`)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     type: Literal["track"]
     file: str
+    drive: Drive | None = None
+    laps: int = Field(0, ge=0, le=100, description="0 = the event's")
     tags: list[TrackTag] = ["blue", "yellow"]
     stride: int = Field(1, ge=1, le=10)
     first: int = Field(0, ge=0)
     limit: int = Field(0, ge=0, description="0 = all")
     min_spacing_m: float = Field(0.0, ge=0.0, le=100.0)
+
+    @property
+    def event_laps(self) -> int:
+        """The laps the event is judged over (0 without ``drive``)."""
+        if self.drive is None:
+            return 0
+        return self.laps or EVENT_LAPS[self.drive]
+
+    @property
+    def placed_tags(self) -> list[str]:
+        """The tags placed: ``tags``, or all four for an event that does not give them."""
+        if self.drive is not None and "tags" not in self.model_fields_set:
+            return ["blue", "yellow", "orange", "big_orange"]
+        return list(self.tags)
 
 
 @dataclass(frozen=True)
@@ -180,13 +208,16 @@ def layout_track(
     if quiet:
         previous, log.disabled = log.disabled, True
     try:
-        rows = merge_coincident([r for r in rows if r.tag in course.tags], track) + [
-            r for r in rows if r.tag not in course.tags
+        tags = course.placed_tags
+        rows = merge_coincident([r for r in rows if r.tag in tags], track) + [
+            r for r in rows if r.tag not in tags
         ]
     finally:
         if quiet:
             log.disabled = previous
     present = sorted({r.tag for r in rows if r.tag != "car_start"})
+    if course.drive is not None:
+        return _layout_event(course, rows, pose, track, present, car)
     cones: list[tuple[str, float, float]] = []
     lines: list[int] = []
     for tag in course.tags:
@@ -219,6 +250,30 @@ def layout_track(
             )
         cones.extend((KIND_OF_TAG[r.tag], r.x_m, r.y_m) for r in picked)
         lines.extend(r.line for r in picked)
+    return TrackLayout(cones=cones, start=car, lines=lines)
+
+
+def _layout_event(
+    course: TrackCourse,
+    rows: list[TrackRow],
+    pose: Pose2D,
+    track: Path,
+    present: list[str],
+    car: tuple[float, float, float] | None,
+) -> TrackLayout:
+    """Every cone of the placed tags: the blue and yellow lines in driving order (walked
+    from the start; cones the walk does not reach follow), the others in file order."""
+    cones: list[tuple[str, float, float]] = []
+    lines: list[int] = []
+    for tag in course.placed_tags:
+        line = [r for r in rows if r.tag == tag]
+        if not line and tag in ("blue", "yellow"):
+            raise TrackError(f"{track}: no {tag!r} cones (tags in the file: {', '.join(present)})")
+        if tag in ("blue", "yellow") and len(line) >= 2:
+            order = walk_line(pose, np.array([[r.x_m, r.y_m] for r in line])).tolist()
+            line = [line[i] for i in order] + [r for i, r in enumerate(line) if i not in order]
+        cones.extend((KIND_OF_TAG[r.tag], r.x_m, r.y_m) for r in line)
+        lines.extend(r.line for r in line)
     return TrackLayout(cones=cones, start=car, lines=lines)
 
 
@@ -266,6 +321,8 @@ def check_track(
     ``offset_m`` beside it (:func:`first_cone_reach_m`). Warns (logger
     ``conesim.course``) about merged and left-out cones."""
     lay = layout_track(course, scenario_path, start)
+    if course.drive is not None:
+        return lay  # an event's path runs between the boundaries: no slalom swing
     sx, sy, syaw = start if start is not None else (lay.start or (0.0, 0.0, 0.0))
     pose = Pose2D(sx, sy, syaw)
     n_per_tag = len(lay.cones) // max(len(course.tags), 1)

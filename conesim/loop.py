@@ -19,13 +19,15 @@ import math
 import time
 from collections import defaultdict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from conesim.course import TrackCourse
+from conesim.events import EventJudge
 from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, VehicleCommand, WheelOdometry
 from conesim.referee import PeriodNews, Referee
 from conesim.rng import component_rng
@@ -68,6 +70,14 @@ def make_estimation_sensors(
     if "gnss" in inputs:
         out.append(GnssReceiver(world, s.gnss, component_rng(seed, "gnss")))
     return out
+
+
+def make_event_judge(scenario: Scenario, world: World) -> EventJudge | None:
+    """The judge of the scenario's Formula Student event (``course.drive``), or None."""
+    course = scenario.course
+    if not isinstance(course, TrackCourse) or course.drive is None:
+        return None
+    return EventJudge(world, course.drive, course.event_laps)
 
 
 class ClosedLoop:
@@ -124,6 +134,8 @@ class ClosedLoop:
         if self._estimation_sensors_on_ticks:
             self.tick_hooks.extend(s.on_tick for s in self.estimation_sensors)
         self.referee = Referee(self.world)
+        #: the Formula Student event's judge (a track course with ``drive``), else None
+        self.event = make_event_judge(scenario, self.world)
         #: what the referee saw in the last control period
         self.news = PeriodNews()
         self.observers = list(observers)
@@ -243,6 +255,9 @@ class ClosedLoop:
         t1 = time.perf_counter()
         self._advance_physics()
         self.news = self.referee.judge(self.autonomy.path)
+        if self.event is not None:
+            true = self.world.vehicle_pose()
+            self.event.judge(true.t_s, true.x_m, true.y_m, true.yaw_rad)
         self.sim_timing.add("physics", time.perf_counter() - t1)
         if self._course_complete(pose, speed, auto):
             self.done = True
@@ -276,7 +291,10 @@ class ClosedLoop:
         self.tick += self.control_ticks
 
     def _course_complete(self, pose, speed: float, auto: VehicleCommand) -> bool:
-        """The path has been driven to its end and the car has stopped."""
+        """The path has been driven to its end and the car has stopped (and an event's
+        laps are all driven)."""
+        if self.event is not None and not self.event.complete:
+            return False
         xy = self.autonomy.path.xy_map_m
         if len(self.autonomy.cone_map) == 0 or len(xy) < 2:
             return False
@@ -334,6 +352,8 @@ class RunResult:
     path_xy_m: np.ndarray
     props: list[Placement]
     scenario_name: str
+    #: the kind of each true cone (``sim.world.CONE_KINDS``)
+    cone_kinds: list[str] = field(default_factory=list)
 
     @classmethod
     def from_loop(cls, loop: ClosedLoop, wall_s: float) -> RunResult:
@@ -351,6 +371,8 @@ class RunResult:
             "real_time_factor": sim_time / wall_s if wall_s > 0 else None,
             "timing_ms": loop.timing.per_call_ms(),
         }
+        if loop.event is not None:
+            m.update(loop.event.metrics(doo=int(ref.hit.sum())))
         return cls(
             metrics=m,
             true_traj=traj,
@@ -365,4 +387,5 @@ class RunResult:
             path_xy_m=a.path.xy_map_m.copy(),
             props=w.props,
             scenario_name=loop.scenario.name,
+            cone_kinds=[c.kind for c in w.cones],
         )

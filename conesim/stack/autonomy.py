@@ -18,6 +18,7 @@ It never imports the simulator, MuJoCo or Gymnasium. The simulator side
 
 from __future__ import annotations
 
+import inspect
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -81,6 +82,8 @@ class Autonomy:
         self.controller: Controller = controller or registry.build(
             "controller", c.controller.type, c, c.controller.options
         )
+        #: the planner's ``update`` takes ``cone_classes`` (a Formula Student planner)
+        self._planner_classes = "cone_classes" in inspect.signature(self.planner.update).parameters
         self.image_source = image_source
         self.perception = None
         if c.perception.source == "full":
@@ -258,7 +261,13 @@ class Autonomy:
         new = self.cone_map.add(pose, detections)
         t1 = time.perf_counter()
         self.timing.add("mapping", t1 - t0)
-        if len(new) or first:
+        if self._planner_classes:
+            if len(new) or first or self.cone_map.classes_changed:
+                self.path = self.planner.update(
+                    self.cone_map.cones_xy_map_m, pose, cone_classes=self.cone_map.cone_classes
+                )
+                self.timing.add("planning", time.perf_counter() - t1)
+        elif len(new) or first:
             self.path = self.planner.update(self.cone_map.cones_xy_map_m, pose)
             self.timing.add("planning", time.perf_counter() - t1)
 

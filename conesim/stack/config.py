@@ -20,6 +20,7 @@ from conesim.stack.estimation.cone_slam import ConeSlamConfig
 from conesim.stack.estimation.gnss import GnssEstimatorConfig
 from conesim.stack.mapping.cone_map import ConeMapConfig
 from conesim.stack.perception.config import PerceptionConfig
+from conesim.stack.planning.centerline import CenterlineConfig
 from conesim.stack.planning.cosine_slalom import CosineSlalomConfig
 from conesim.stack.planning.line_slalom import LineSlalomConfig
 from conesim.stack.vehicle_model import VehicleModel
@@ -57,13 +58,15 @@ class EstimationConfig(_Strict):
 
 class PlannerConfig(_Strict):
     """The ``[planner]`` table: ``type`` (``cosine_slalom``, ``line_slalom`` -- the cosine
-    slalom along a curved line, for track courses -- or ``"package.module:Class"``), their
-    settings in ``[planner.cosine_slalom]`` / ``[planner.line_slalom]``, ``options`` for a
-    user's class."""
+    slalom along a curved line, for track courses --, ``centerline`` -- between the blue
+    and yellow boundaries of a Formula Student track -- or ``"package.module:Class"``),
+    their settings in ``[planner.cosine_slalom]`` / ``[planner.line_slalom]`` /
+    ``[planner.centerline]``, ``options`` for a user's class."""
 
     type: str = "cosine_slalom"
     cosine_slalom: CosineSlalomConfig = CosineSlalomConfig()
     line_slalom: LineSlalomConfig = LineSlalomConfig()
+    centerline: CenterlineConfig = CenterlineConfig()
     options: dict[str, Any] = {}
 
     @field_validator("type")

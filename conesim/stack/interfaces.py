@@ -67,7 +67,12 @@ class Planner(Protocol):
     def update(self, cones_xy_map_m: np.ndarray, pose: Pose2D) -> Path2D:
         """The path for the current map: ``cones_xy_map_m`` (M, 2) in map order (a map
         only appends); ``pose`` the current estimate. Return the same object when nothing
-        changed (the controller keeps its place on it)."""
+        changed (the controller keeps its place on it).
+
+        A planner that needs the cones' classes (Formula Student colours) takes a third
+        keyword argument ``cone_classes``: (M,) indices into
+        :data:`~conesim.msgs.CONE_CLASSES`, -1 unknown; :class:`Autonomy` passes it to
+        a planner whose ``update`` has that parameter, and only then."""
         ...
 
 

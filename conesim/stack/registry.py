@@ -84,6 +84,12 @@ def _line_slalom(c: StackConfig) -> Any:
     return LineSlalomPlanner(c.planner.line_slalom)
 
 
+def _centerline(c: StackConfig) -> Any:
+    from conesim.stack.planning.centerline import CenterlinePlanner
+
+    return CenterlinePlanner(c.planner.centerline)
+
+
 def _pure_pursuit(c: StackConfig) -> Any:
     from conesim.stack.control.pure_pursuit import PurePursuitController
 
@@ -95,7 +101,11 @@ _REGISTRY: dict[str, dict[str, Factory]] = {
         n: _estimator(n) for n in ("ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam")
     },
     "classifier": {n: _classifier(n) for n in ("cnn", "colour", "triangle", "filtered_cnn")},
-    "planner": {"cosine_slalom": _cosine_slalom, "line_slalom": _line_slalom},
+    "planner": {
+        "cosine_slalom": _cosine_slalom,
+        "line_slalom": _line_slalom,
+        "centerline": _centerline,
+    },
     "controller": {"pure_pursuit": _pure_pursuit},
 }
 

@@ -9,7 +9,9 @@ forward from the last goal; the arc through the goal point has curvature
 Speed (an addition to Coulter, as in Autoware's pure pursuit): the target speed is capped
 so that the lateral acceleration on the path curvature ahead stays below
 ``max_lateral_accel_mps2`` (reachable by braking at ``max_decel_mps2``), and ramps to
-zero so the car stops ``stop_distance_m`` before the path end.
+zero so the car stops ``stop_distance_m`` before the path end. A path that carries a
+speed profile (``Path2D.speed_mps``, a planner's) caps the speed further: the profile's
+lowest value between the car and ``profile_preview_s`` of driving ahead.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ class PurePursuitConfig(BaseModel):
         stop_distance_m: the car is brought to a stop this far (m) before the path end.
         curvature_stencil_m: half-width (m) of the three-point curvature stencil; wider
             than the point spacing so that single-point kinks do not read as sharp turns.
+        profile_preview_s: how far ahead (s at the current speed) a path's speed profile
+            is read.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -53,6 +57,7 @@ class PurePursuitConfig(BaseModel):
     max_decel_mps2: float = Field(3.0, gt=0.0, le=20.0)
     stop_distance_m: float = Field(0.5, ge=0.0, le=50.0)
     curvature_stencil_m: float = Field(1.5, gt=0.0, le=20.0)
+    profile_preview_s: float = Field(0.5, ge=0.0, le=5.0)
 
 
 def pure_pursuit_steer(pose: Pose2D, target_xy_map_m: np.ndarray, wheelbase_m: float) -> float:
@@ -253,6 +258,7 @@ class PurePursuitController:
         # Path points with s_car <= s <= s_car + preview (s is sorted).
         lo = int(self._s_m.searchsorted(s_car_m, side="left"))
         hi = int(self._s_m.searchsorted(s_car_m + preview_m, side="right"))
+        v_stop = min(v_stop, self._profile_mps(s_car_m, speed_mps))
         kappa = self._curvature_1pm[lo:hi]
         if len(kappa) == 0:
             return float(v_stop)
@@ -260,6 +266,17 @@ class PurePursuitController:
         ds_m = self._s_m[lo:hi] - s_car_m
         v_now = np.sqrt(v_curve2 + 2.0 * cfg.max_decel_mps2 * ds_m)
         return float(min(v_stop, float(v_now.min())))
+
+    def _profile_mps(self, s_car_m: float, speed_mps: float) -> float:
+        """The path's speed profile's lowest value from the car to the preview ahead
+        (inf without a profile)."""
+        profile = self._path.speed_mps
+        if len(profile) != len(self._s_m) or len(profile) == 0:
+            return math.inf
+        s_end_m = s_car_m + self.config.profile_preview_s * abs(speed_mps)
+        lo = max(int(self._s_m.searchsorted(s_car_m, side="right")) - 1, 0)
+        hi = int(self._s_m.searchsorted(s_end_m, side="right")) + 1
+        return float(profile[lo:hi].min())
 
     def step(
         self, pose: Pose2D, speed_mps: float, path: Path2D, target_speed_mps: float, t_s: float

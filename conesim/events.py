@@ -1,0 +1,208 @@
+"""Formula Student events judged from the truth: laps, cones down or out, off course.
+
+One :class:`EventJudge` per run of a track course with ``course.drive`` set. After every
+control period it reads the car's true pose and the referee's hit cones:
+
+- *Laps* are counted at the start/finish line, the segment between the middle of the
+  large orange cones on the car's left at the start and the middle of those on its right
+  (FS Handbook: timekeeping at the line of the large orange cones). The reference point is
+  the middle of the car's footprint; a crossing is a step of it through the segment in the
+  direction the car faced at the start. The first crossing starts lap 1; each further one
+  ends a lap. The event is complete after ``laps`` laps.
+- *DOO* (a cone down or out, +2 s each, FS rules D 8): a cone the referee counts as hit
+  (touched, tilted over 20 deg or displaced over 5 cm; stricter than the rules' "down or
+  out of its marked position").
+- *OC* (off course, +10 s each, FS rules D 8): here a wheel's contact point beyond a
+  boundary, the line through the blue cones' centres (outside = its left, the track lies
+  on its right in driving order) or the yellow cones' (outside = its right); one OC per
+  excursion (a wheel out after all four were in). Stricter than the rules' "all four
+  wheels outside".
+- *Penalised time*: the lap times' sum plus 2 s per DOO and 10 s per OC.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sim.world import World
+
+DOO_PENALTY_S = 2.0
+OC_PENALTY_S = 10.0
+
+
+def side_of_polyline(points_xy: np.ndarray, line_xy: np.ndarray, closed: bool) -> np.ndarray:
+    """(N,) signed distance (m) of each point from a polyline: + on its left (driving
+    order), - on its right; the sign from the nearest segment.
+
+    Args:
+        points_xy: (N, 2) points (m).
+        line_xy: (K, 2) the polyline's vertices in order, K >= 2.
+        closed: the last vertex joins the first.
+    """
+    line = np.vstack([line_xy, line_xy[:1]]) if closed else line_xy
+    a, d = line[:-1], np.diff(line, axis=0)
+    p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    rel = p[:, None, :] - a[None, :, :]
+    length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    t = np.clip(np.einsum("nij,ij->ni", rel, d) / length2, 0.0, 1.0)
+    foot = a[None] + t[..., None] * d[None]
+    dist = np.hypot(*(p[:, None, :] - foot).transpose(2, 0, 1))
+    j = dist.argmin(axis=1)
+    rows = np.arange(len(p))
+    cross = d[j, 0] * rel[rows, j, 1] - d[j, 1] * rel[rows, j, 0]
+    # (Nearest a vertex the first of its two segments decides: the sign can be wrong
+    # only within a few centimetres of the line at a sharp corner.)
+    return np.where(cross >= 0, 1.0, -1.0) * dist[rows, j]
+
+
+def segments_cross(p0, p1, q0, q1) -> bool:
+    """Whether segment p0-p1 crosses segment q0-q1 (proper or touching at p1)."""
+
+    def orient(a, b, c) -> float:
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    o1, o2 = orient(q0, q1, p0), orient(q0, q1, p1)
+    o3, o4 = orient(p0, p1, q0), orient(p0, p1, q1)
+    return (o1 > 0) != (o2 > 0) and (o3 > 0) != (o4 > 0) and o1 != 0
+
+
+@dataclass
+class EventState:
+    """What the judge has counted so far."""
+
+    crossings_t_s: list[float] = field(default_factory=list)
+    oc: int = 0
+    out_now: bool = False
+
+
+class EventJudge:
+    """Judges one Formula Student event in one world.
+
+    Args:
+        world: the run's world at its start (``map`` = the start pose: the car faces +x).
+        drive: the event's name.
+        laps: the laps it is judged over.
+
+    Raises:
+        ValueError: the world has no large orange cones on both sides of the start
+            heading (no start/finish line).
+    """
+
+    def __init__(self, world: World, drive: str, laps: int) -> None:
+        self.drive = drive
+        self.laps = int(laps)
+        kinds = [c.kind for c in world.cones]
+        xy = np.array([[c.x_m, c.y_m] for c in world.cones]).reshape(-1, 2)
+        self.blue_xy_m = xy[[k == "fs_small_blue" for k in kinds]]
+        self.yellow_xy_m = xy[[k == "fs_small_yellow" for k in kinds]]
+        big = xy[[k == "fs_large_orange" for k in kinds]]
+        left, right = big[big[:, 1] > 0], big[big[:, 1] <= 0]
+        if not len(left) or not len(right):
+            raise ValueError(f"{drive}: no large orange cones on both sides of the start")
+        self.line_xy_m = np.array([left.mean(axis=0), right.mean(axis=0)])
+        d = self.line_xy_m[1] - self.line_xy_m[0]
+        normal = np.array([-d[1], d[0]])
+        #: the line's normal in the start heading's direction (+x in ``map``)
+        self.line_normal = normal if normal[0] >= 0 else -normal
+        self.closed = {
+            "blue": _closes(self.blue_xy_m),
+            "yellow": _closes(self.yellow_xy_m),
+        }
+        v = world.vehicle
+        half = 0.5 * v.track_m
+        #: wheel contact points in ``base``: rear left, rear right, front left, front right
+        self.wheels_base_m = np.array(
+            [[0.0, half], [0.0, -half], [v.wheelbase_m, half], [v.wheelbase_m, -half]]
+        )
+        fp = v.footprint_m
+        self.x_ref_m = 0.5 * (fp[0] + fp[1])
+        self.state = EventState()
+        self._ref_prev: np.ndarray | None = None
+        self._distance_m = 0.0
+
+    def judge(self, t_s: float, x_m: float, y_m: float, yaw_rad: float) -> None:
+        """Counts the line crossings and off-course excursions of one control period
+        from the car's true pose at ``t_s``."""
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        ref = np.array([x_m + c * self.x_ref_m, y_m + s * self.x_ref_m])
+        if self._ref_prev is not None:
+            a, b = self.line_xy_m
+            forward = float((ref - self._ref_prev) @ self.line_normal) > 0.0
+            if segments_cross(self._ref_prev, ref, a, b) and forward:
+                self.state.crossings_t_s.append(float(t_s))
+            if self.state.crossings_t_s and len(self.state.crossings_t_s) <= self.laps:
+                self._distance_m += float(np.hypot(*(ref - self._ref_prev)))
+        self._ref_prev = ref
+        wheels = np.column_stack(
+            [
+                x_m + c * self.wheels_base_m[:, 0] - s * self.wheels_base_m[:, 1],
+                y_m + s * self.wheels_base_m[:, 0] + c * self.wheels_base_m[:, 1],
+            ]
+        )
+        out = self.wheels_out(wheels).any()
+        if out and not self.state.out_now:
+            self.state.oc += 1
+        self.state.out_now = bool(out)
+
+    def wheels_out(self, wheels_xy_m: np.ndarray) -> np.ndarray:
+        """(4,) which wheel points lie beyond a boundary (left of the blue line, right of
+        the yellow one)."""
+        out = np.zeros(len(wheels_xy_m), dtype=bool)
+        if len(self.blue_xy_m) >= 2:
+            out |= side_of_polyline(wheels_xy_m, self.blue_xy_m, self.closed["blue"]) > 0
+        if len(self.yellow_xy_m) >= 2:
+            out |= side_of_polyline(wheels_xy_m, self.yellow_xy_m, self.closed["yellow"]) < 0
+        return out
+
+    @property
+    def complete(self) -> bool:
+        """All laps driven (the line crossed ``laps + 1`` times)."""
+        return len(self.state.crossings_t_s) > self.laps
+
+    def metrics(self, doo: int) -> dict[str, Any]:
+        """The event's figures; ``doo`` the cones down or out (the referee's hits)."""
+        return event_metrics(self.drive, self.laps, self.state, doo, self._distance_m)
+
+
+def _closes(line_xy: np.ndarray) -> bool:
+    """A loop: the line's last cone is within three median spacings (at least 12 m) of
+    its first, and the line is at least four times longer than that gap."""
+    if len(line_xy) < 4:
+        return False
+    steps = np.hypot(*np.diff(line_xy, axis=0).T)
+    gap = float(np.hypot(*(line_xy[-1] - line_xy[0])))
+    return gap < max(12.0, 3.0 * float(np.median(steps))) and steps.sum() > 4.0 * gap
+
+
+def event_metrics(
+    drive: str, laps: int, state: EventState, doo: int, distance_m: float = 0.0
+) -> dict[str, Any]:
+    """The FS figures from the line crossings, OC count and DOO count.
+
+    ``lap_times_s``: the time between consecutive crossings, at most ``laps``;
+    ``penalised_time_s``: their sum + 2 s per DOO + 10 s per OC when all laps were
+    driven, else ``None``; ``mean_speed_mps``: the distance of the timed laps over
+    their time.
+    """
+    t = state.crossings_t_s
+    lap_times = [round(b - a, 4) for a, b in zip(t[:-1], t[1:], strict=True)][:laps]
+    done = len(lap_times) >= laps
+    total = float(sum(lap_times))
+    penalised = total + DOO_PENALTY_S * doo + OC_PENALTY_S * state.oc if done else None
+    return {
+        "event": drive,
+        "laps_required": laps,
+        "laps_completed": len(lap_times),
+        "lap_times_s": lap_times,
+        "line_crossings_t_s": [round(x, 4) for x in t],
+        "event_time_s": total if done else None,
+        "doo": int(doo),
+        "oc": int(state.oc),
+        "penalised_time_s": penalised,
+        "mean_speed_mps": distance_m / total if total > 0 else None,
+        "event_success": bool(done and doo == 0 and state.oc == 0),
+    }

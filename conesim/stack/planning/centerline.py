@@ -1,0 +1,495 @@
+"""Centre-line planner: a path between the blue (left) and yellow (right) boundaries.
+
+Source: J. Kabzan et al., "AMZ Driverless: The Full Autonomous Racing System", Journal of
+Field Robotics 37(7), 2020 (arXiv:1905.05150), section 5 "Boundary estimation and path
+planning": candidate waypoints are the midpoints of edges between cones of opposite
+boundaries, and a beam search over sequences of them picks the path, scored by its
+heading changes, with colour as a constraint. AMZ take the edges of a Delaunay
+triangulation; here (numpy only, no triangulation library in the stack) the candidate
+*gates* are the pairs of cones ``width_min_m``..``width_max_m`` apart in which one cone is
+among the other's ``neighbours`` nearest compatible cones (a blue and a yellow cone, or
+any pair with an orange or unknown cone; never two blue or two yellow cones): on a track
+that is the triangulation's cross-track edges and a few diagonals.
+
+1. Search: from the start pose, a beam search (``beam_width`` sequences, ``branch``
+   successors each) steps from gate to gate. A successor gate's midpoint is
+   0.5..``max_step_m`` ahead, within ``max_turn_deg`` of the current heading; the gate
+   must be crossed roughly square (its edge within ``max_skew_deg`` of the normal to the
+   step), and its colours must agree with the sides: the cone on the left of the step
+   may not be yellow, the one on the right may not be blue. So a yellow cone seen on the
+   left never makes a gate with the yellow cone across (same colour) nor with its blue
+   neighbours along the boundary (not square): its gate is skipped, as a missing cone's,
+   and the path goes on to the next gate. A step costs ``turn_weight * turn^2 +
+   skew_weight * sin(skew)^2``. Where only one boundary is mapped (the inner cones of a bend out of the
+   camera's view, a missing cone), a *virtual gate* stands in: a blue or yellow cone
+   moved ``virtual_half_width_m`` along its boundary's normal, at an extra cost
+   ``virtual_cost``. The sequence that goes furthest wins (length minus ``cost_m`` per
+   unit of cost), a closed lap first. A sequence that comes back to its first gate after ``closure_min_length_m`` is
+   a closed lap: the whole loop is mapped.
+2. The midpoints are smoothed (``smoothing_passes`` of a [1, 2, 1] / 4 average, cyclic on
+   a closed lap), joined to the start pose and interpolated by the centripetal
+   Catmull-Rom spline of :mod:`~conesim.stack.planning.line_slalom`, then resampled at
+   ``point_spacing_m``. An open sequence goes on ``extend_m`` past its last gate along
+   the circle through the last three midpoints. A closed lap is driven ``laps`` times, then ``runout_m`` more
+   along the lap's beginning, where the path ends (the controller stops there).
+3. Speed profile: ``v = min(max_speed_mps, sqrt(max_lateral_accel_mps2 / kappa))`` with
+   the curvature ``kappa`` from pure pursuit's three-point stencil, then a forward pass
+   limits acceleration (``max_accel_mps2``) and a backward pass braking
+   (``max_decel_mps2``) to 0 at the path end: the textbook two-pass profile (e.g.
+   Kapania, Subosits, Gerdes 2016, "A sequential two-step algorithm for fast generation
+   of vehicle racing trajectories", without its curvature optimisation).
+
+``cone_sides``: blue cones +1 (the car keeps them on its left), yellow -1, others 0.
+Re-planned as the map grows (and when a cone's class vote changes): the path starts at
+the start pose every time, so a re-plan shares the old path's beginning.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from conesim.msgs import CONE_CLASSES, Path2D, Pose2D
+from conesim.stack.control.pure_pursuit import path_curvature_1pm
+from conesim.stack.planning.cosine_slalom import resample_path
+from conesim.stack.planning.line_slalom import catmull_rom, circle_curvature_1pm
+
+BLUE, YELLOW = CONE_CLASSES.index("blue"), CONE_CLASSES.index("yellow")
+
+
+class CenterlineConfig(BaseModel):
+    """Configuration of the centre-line planner (see the module for each step).
+
+    Attributes:
+        width_min_m, width_max_m: the distance (m) between a gate's two cones.
+        neighbours: a cone's gates are with its this many nearest compatible cones.
+        max_step_m: the longest step (m) from one gate's midpoint to the next.
+        max_turn_deg: the largest heading change of one step (deg).
+        max_skew_deg: the largest angle (deg) between a gate and the step's normal.
+        beam_width, branch: sequences kept, successors tried per sequence.
+        turn_weight, skew_weight: the step cost's weights.
+        virtual_half_width_m: a virtual gate's midpoint is this far (m) from its one
+            cone (0: no virtual gates).
+        virtual_cost: the extra cost of a step to a virtual gate.
+        used_radius_m: a gate whose midpoint is this close (m) to one on the sequence
+            is not stepped to (a sequence never goes round twice).
+        cost_m: metres of progress one unit of cost is worth when sequences are ranked.
+        closure_min_length_m: a sequence this long (m) back at its first gate is a lap.
+        laps: laps driven once the lap is closed.
+        runout_m: path after the last lap (m), along the lap's beginning.
+        extend_m: before the lap is closed, the path goes on this far (m) past the last
+            gate, on the circle through the last three midpoints (curvature at most
+            0.2 1/m), so the car keeps moving and sees the next cones in a bend.
+        smoothing_passes: [1, 2, 1] / 4 passes over the midpoints.
+        point_spacing_m: spacing (m) of the output points.
+        straight_length_m: the straight path (m) while no gate is mapped.
+        max_speed_mps, max_lateral_accel_mps2, max_accel_mps2, max_decel_mps2: the
+            speed profile's limits.
+        curvature_stencil_m: half-width (m) of the curvature stencil.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    width_min_m: float = Field(2.0, gt=0.0, le=20.0)
+    width_max_m: float = Field(7.0, gt=0.0, le=30.0)
+    neighbours: int = Field(2, ge=1, le=6)
+    max_step_m: float = Field(9.0, gt=0.5, le=50.0)
+    max_turn_deg: float = Field(60.0, gt=0.0, lt=180.0)
+    max_skew_deg: float = Field(50.0, gt=0.0, le=90.0)
+    beam_width: int = Field(6, ge=1, le=50)
+    branch: int = Field(4, ge=1, le=20)
+    turn_weight: float = Field(4.0, ge=0.0)
+    skew_weight: float = Field(1.0, ge=0.0)
+    virtual_half_width_m: float = Field(1.6, ge=0.0, le=10.0)
+    virtual_cost: float = Field(0.5, ge=0.0)
+    used_radius_m: float = Field(1.5, ge=0.0, le=10.0)
+    cost_m: float = Field(2.0, ge=0.0)
+    closure_min_length_m: float = Field(40.0, gt=0.0)
+    laps: int = Field(1, ge=1, le=100)
+    runout_m: float = Field(15.0, ge=0.0, le=500.0)
+    extend_m: float = Field(6.0, ge=0.0, le=100.0)
+    smoothing_passes: int = Field(2, ge=0, le=20)
+    point_spacing_m: float = Field(0.25, gt=0.01, le=5.0)
+    straight_length_m: float = Field(8.0, gt=0.0, le=1000.0)
+    max_speed_mps: float = Field(10.0, gt=0.0, le=40.0)
+    max_lateral_accel_mps2: float = Field(4.0, gt=0.0, le=30.0)
+    max_accel_mps2: float = Field(2.0, gt=0.0, le=30.0)
+    max_decel_mps2: float = Field(3.0, gt=0.0, le=30.0)
+    curvature_stencil_m: float = Field(1.5, gt=0.0, le=20.0)
+
+
+@dataclass(frozen=True)
+class Gates:
+    """Candidate gates: cone index pairs (G, 2) (M: a virtual gate's phantom cone),
+    midpoints (G, 2), unit edges (G, 2), virtual (G,) bool."""
+
+    pairs: np.ndarray
+    mid_m: np.ndarray
+    edge: np.ndarray
+    virtual: np.ndarray
+
+
+def virtual_gates(cones_xy_m: np.ndarray, classes: np.ndarray, half_width_m: float) -> Gates:
+    """Two virtual gates per blue or yellow cone: its position moved ``half_width_m``
+    either way along the normal of its boundary (the line through its two nearest cones
+    of its colour within 8 m), the phantom partner cone index M. The search's colour rule
+    keeps the one on the track's side."""
+    m = len(cones_xy_m)
+    pairs, mids, edges = [], [], []
+    for i in np.flatnonzero((classes == BLUE) | (classes == YELLOW)).tolist():
+        same = np.flatnonzero((classes == classes[i]) & (np.arange(m) != i))
+        if len(same) == 0:
+            continue
+        d = np.hypot(*(cones_xy_m[same] - cones_xy_m[i]).T)
+        near = same[np.argsort(d, kind="stable")[:2]]
+        near = near[np.hypot(*(cones_xy_m[near] - cones_xy_m[i]).T) <= 8.0]
+        if len(near) == 0:
+            continue
+        a, b = (cones_xy_m[near[0]], cones_xy_m[near[1]]) if len(near) == 2 else (
+            cones_xy_m[i],
+            cones_xy_m[near[0]],
+        )
+        t = (b - a) / max(float(np.hypot(*(b - a))), 1e-9)
+        n = np.array([-t[1], t[0]])
+        for sign in (1.0, -1.0):
+            pairs.append((i, m))
+            mids.append(cones_xy_m[i] + sign * half_width_m * n)
+            edges.append(n)
+    k = len(pairs)
+    return Gates(
+        np.array(pairs, dtype=np.int64).reshape(k, 2),
+        np.array(mids).reshape(k, 2),
+        np.array(edges).reshape(k, 2),
+        np.ones(k, dtype=bool),
+    )
+
+
+def find_gates(cones_xy_m: np.ndarray, classes: np.ndarray, config: CenterlineConfig) -> Gates:
+    """The candidate gates between the cones (see the module).
+
+    Args:
+        cones_xy_m: (M, 2) cones in ``map`` (m).
+        classes: (M,) class indices (:data:`~conesim.msgs.CONE_CLASSES`, -1 unknown).
+        config: the planner's configuration.
+    """
+    m = len(cones_xy_m)
+    if m < 2:
+        z = np.zeros((0, 2))
+        return Gates(np.zeros((0, 2), dtype=np.int64), z, z, np.zeros(0, dtype=bool))
+    rel = cones_xy_m[:, None, :] - cones_xy_m[None, :, :]
+    d = np.hypot(rel[..., 0], rel[..., 1])
+    boundary = (classes == BLUE) | (classes == YELLOW)
+    same_side = (classes[:, None] == classes[None, :]) & boundary[:, None]
+    ok = (d >= config.width_min_m) & (d <= config.width_max_m) & ~same_side
+    np.fill_diagonal(ok, False)
+    dm = np.where(ok, d, np.inf)
+    k = min(config.neighbours, m - 1)
+    nearest = np.argsort(dm, axis=1, kind="stable")[:, :k]
+    pick = np.zeros((m, m), dtype=bool)
+    rows = np.repeat(np.arange(m), k)
+    pick[rows, nearest.ravel()] = True
+    pick &= ok
+    pick |= pick.T
+    i, j = np.nonzero(np.triu(pick, 1))
+    pairs = np.column_stack([i, j]).astype(np.int64)
+    a, b = cones_xy_m[i], cones_xy_m[j]
+    e = b - a
+    real = Gates(
+        pairs, 0.5 * (a + b), e / np.hypot(e[:, 0], e[:, 1])[:, None], np.zeros(len(i), bool)
+    )
+    if config.virtual_half_width_m <= 0.0:
+        return real
+    v = virtual_gates(cones_xy_m, classes, config.virtual_half_width_m)
+    return Gates(
+        np.vstack([real.pairs, v.pairs]),
+        np.vstack([real.mid_m, v.mid_m]),
+        np.vstack([real.edge, v.edge]),
+        np.concatenate([real.virtual, v.virtual]),
+    )
+
+
+@dataclass
+class _Beam:
+    seq: list[int]
+    xy: np.ndarray
+    heading: np.ndarray
+    cost: float
+    length_m: float
+    #: (G,) gates whose midpoint is within ``used_radius_m`` of one on the sequence
+    blocked: np.ndarray
+    closed: bool = False
+
+
+def _successors(
+    beam: _Beam,
+    gates: Gates,
+    cones_xy_m: np.ndarray,
+    classes: np.ndarray,
+    config: CenterlineConfig,
+    candidates: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The gates ``candidates`` allows one step from ``beam``: (indices, step costs,
+    step lengths), cheapest first."""
+    v = gates.mid_m[candidates] - beam.xy
+    dist = np.hypot(v[:, 0], v[:, 1])
+    u = v / np.maximum(dist, 1e-12)[:, None]
+    cos_turn = np.clip(u @ beam.heading, -1.0, 1.0)
+    turn = np.arccos(cos_turn)
+    skew_sin = np.abs(np.einsum("ij,ij->i", u, gates.edge[candidates]))
+    ok = (dist > 0.5) & (dist <= config.max_step_m)
+    ok &= turn <= np.radians(config.max_turn_deg)
+    ok &= skew_sin <= np.sin(np.radians(config.max_skew_deg))
+    # colours: the cone on the step's left may not be yellow, the right one not blue
+    pa, pb = gates.pairs[candidates, 0], gates.pairs[candidates, 1]
+    ra = cones_xy_m[pa] - gates.mid_m[candidates]
+    a_left = u[:, 0] * ra[:, 1] - u[:, 1] * ra[:, 0] > 0
+    cls = np.append(classes, -1)  # index M: a virtual gate's phantom cone
+    left = np.where(a_left, cls[pa], cls[pb])
+    right = np.where(a_left, cls[pb], cls[pa])
+    ok &= (left != YELLOW) & (right != BLUE)
+    idx = np.flatnonzero(ok)
+    cost = config.turn_weight * turn[idx] ** 2 + config.skew_weight * skew_sin[idx] ** 2
+    cost = cost + config.virtual_cost * gates.virtual[candidates[idx]]
+    order = np.argsort(cost, kind="stable")
+    return candidates[idx[order]], cost[order], dist[idx[order]]
+
+
+def search_gates(
+    start_pose: Pose2D, gates: Gates, cones_xy_m: np.ndarray, classes: np.ndarray, config
+) -> tuple[list[int], bool]:
+    """The best gate sequence from the start pose (beam search, see the module).
+
+    Returns:
+        ``(sequence, closed)``: gate indices in driving order, and whether the sequence
+        came back to its first gate (a closed lap).
+    """
+    start = _Beam(
+        [],
+        np.array([start_pose.x_m, start_pose.y_m]),
+        np.array([np.cos(start_pose.yaw_rad), np.sin(start_pose.yaw_rad)]),
+        0.0,
+        0.0,
+        np.zeros(len(gates.pairs), dtype=bool),
+    )
+    beams, done = [start], []
+    r2 = config.used_radius_m**2
+    while beams:
+        grown: list[_Beam] = []
+        for b in beams:
+            free = np.flatnonzero(~b.blocked)
+            if b.seq and b.length_m >= config.closure_min_length_m:
+                free = np.concatenate([[b.seq[0]], free])
+            nxt, cost, dist = _successors(b, gates, cones_xy_m, classes, config, free)
+            if len(nxt) == 0:
+                done.append(b)
+                continue
+            for g, c, s in zip(nxt[: config.branch], cost, dist, strict=False):
+                g = int(g)
+                if b.seq and g == b.seq[0]:
+                    done.append(
+                        _Beam(b.seq, b.xy, b.heading, b.cost + c, b.length_m + s, b.blocked, True)
+                    )
+                    continue
+                mid = gates.mid_m[g]
+                rel = gates.mid_m - mid
+                blocked = b.blocked | (np.einsum("ij,ij->i", rel, rel) < r2)
+                blocked[g] = True
+                h = (mid - b.xy) / s
+                grown.append(_Beam([*b.seq, g], mid, h, b.cost + c, b.length_m + s, blocked))
+        grown.sort(key=lambda b: b.cost)
+        beams = _distinct(grown)[: config.beam_width]
+    best = min(done, key=lambda b: (not b.closed, config.cost_m * b.cost - b.length_m))
+    return best.seq, best.closed
+
+
+def _distinct(beams: list[_Beam]) -> list[_Beam]:
+    """Beams that end at different gates (the cheapest of each), in cost order."""
+    seen: set[int] = set()
+    out = []
+    for b in beams:
+        if b.seq[-1] not in seen:
+            seen.add(b.seq[-1])
+            out.append(b)
+    return out
+
+
+def smooth_points(xy: np.ndarray, passes: int, closed: bool) -> np.ndarray:
+    """``passes`` of the [1, 2, 1] / 4 average; an open polyline keeps its end points."""
+    p = np.asarray(xy, dtype=np.float64).copy()
+    if len(p) < 3:
+        return p
+    for _ in range(passes):
+        prev, nxt = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
+        q = 0.25 * prev + 0.5 * p + 0.25 * nxt
+        if not closed:
+            q[0], q[-1] = p[0], p[-1]
+        p = q
+    return p
+
+
+def speed_profile(xy: np.ndarray, config: CenterlineConfig) -> np.ndarray:
+    """(N,) the two-pass speed profile along a path (m/s), 0 at its end."""
+    if len(xy) < 2:
+        return np.zeros(len(xy))
+    ds = np.hypot(*np.diff(xy, axis=0).T)
+    spacing = float(ds.mean())
+    k = max(1, int(round(config.curvature_stencil_m / max(spacing, 1e-9))))
+    kappa = path_curvature_1pm(xy, k)
+    v = np.minimum(
+        config.max_speed_mps, np.sqrt(config.max_lateral_accel_mps2 / np.maximum(kappa, 1e-9))
+    )
+    v[-1] = 0.0
+    for i in range(1, len(v)):
+        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + 2.0 * config.max_accel_mps2 * ds[i - 1]))
+    for i in range(len(v) - 2, -1, -1):
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * config.max_decel_mps2 * ds[i]))
+    return v
+
+
+def _distinct_points(xy: np.ndarray, min_m: float = 0.3) -> np.ndarray:
+    keep = [0]
+    for i in range(1, len(xy)):
+        if np.hypot(*(xy[i] - xy[keep[-1]])) >= min_m:
+            keep.append(i)
+    return xy[keep]
+
+
+def _arc_prefix(loop: np.ndarray, length_m: float) -> np.ndarray:
+    """The closed ``loop``'s points from its first one for ``length_m`` (m)."""
+    pts = [loop[0]]
+    total = 0.0
+    for i in range(1, 2 * len(loop)):
+        q = loop[i % len(loop)]
+        total += float(np.hypot(*(q - pts[-1])))
+        pts.append(q)
+        if total >= length_m:
+            break
+    return np.array(pts[1:])
+
+
+def _extension(pts: np.ndarray, length_m: float) -> np.ndarray:
+    """Points every metre for ``length_m`` past the last of ``pts`` on the circle through
+    the last three (a straight line for two; curvature clipped to 0.2 1/m)."""
+    if length_m <= 0.0 or len(pts) < 2 or np.hypot(*(pts[-1] - pts[-2])) < 1e-6:
+        return np.zeros((0, 2))
+    kappa = circle_curvature_1pm(pts[-3], pts[-2], pts[-1]) if len(pts) >= 3 else 0.0
+    kappa = float(np.clip(kappa, -0.2, 0.2))
+    yaw0 = float(np.arctan2(*(pts[-1] - pts[-2])[::-1]))
+    s = np.arange(1.0, length_m + 1e-9, 1.0)
+    yaw = yaw0 + kappa * s
+    if abs(kappa) > 1e-9:
+        dx = (np.sin(yaw) - np.sin(yaw0)) / kappa
+        dy = (np.cos(yaw0) - np.cos(yaw)) / kappa
+    else:
+        dx, dy = s * np.cos(yaw0), s * np.sin(yaw0)
+    return pts[-1] + np.column_stack([dx, dy])
+
+
+def centerline_points(
+    start_pose: Pose2D, mids_m: np.ndarray, closed: bool, config: CenterlineConfig
+) -> np.ndarray:
+    """The polyline the spline runs through: the start, the smoothed midpoints (a closed
+    lap ``laps`` times and the run-out)."""
+    start = np.array([[start_pose.x_m, start_pose.y_m]])
+    if not closed:
+        pts = np.vstack([start, smooth_points(mids_m, config.smoothing_passes, False)])
+        return np.vstack([pts, _extension(pts, config.extend_m)])
+    loop = smooth_points(mids_m, config.smoothing_passes, True)
+    laps = np.vstack([loop] * config.laps + [loop[:1]])
+    runout = _arc_prefix(loop, config.runout_m) if config.runout_m > 0 else np.zeros((0, 2))
+    return np.vstack([start, laps, runout])
+
+
+def plan_centerline(
+    start_pose: Pose2D,
+    cones_xy_map_m: np.ndarray,
+    cone_classes: np.ndarray | None,
+    config: CenterlineConfig,
+) -> tuple[Path2D, list[int], bool]:
+    """Plans the centre line through the mapped cones (see the module).
+
+    Args:
+        start_pose: the start pose of ``base`` in ``map`` (the path begins there).
+        cones_xy_map_m: (M, 2) mapped cones in ``map`` (m).
+        cone_classes: (M,) class indices (:data:`~conesim.msgs.CONE_CLASSES`, -1
+            unknown), or ``None``: all unknown.
+        config: planner configuration.
+
+    Returns:
+        ``(path, gate pairs in driving order, closed)``: the path with its speed
+        profile and cone sides; the cone index pairs of the gates it passes.
+    """
+    cones = np.asarray(cones_xy_map_m, dtype=np.float64).reshape(-1, 2)
+    classes = (
+        np.full(len(cones), -1, dtype=np.int64)
+        if cone_classes is None
+        else np.asarray(cone_classes, dtype=np.int64).reshape(-1)
+    )
+    sides = np.where(classes == BLUE, 1, np.where(classes == YELLOW, -1, 0)).astype(np.int8)
+    gates = find_gates(cones, classes, config)
+    seq, closed = search_gates(start_pose, gates, cones, classes, config)
+    if not seq:
+        n = max(2, int(np.ceil(config.straight_length_m / config.point_spacing_m)) + 1)
+        x = np.linspace(0.0, config.straight_length_m, n)
+        xy = start_pose.transform_to_map(np.column_stack([x, np.zeros(n)]))
+    else:
+        pts = _distinct_points(centerline_points(start_pose, gates.mid_m[seq], closed, config))
+        xy = pts if len(pts) < 2 else resample_path(catmull_rom(pts)[0], config.point_spacing_m)
+    path = Path2D(xy_map_m=xy, cone_sides=sides, speed_mps=speed_profile(xy, config))
+    return path, [tuple(p) for p in gates.pairs[seq].tolist()], closed
+
+
+class CenterlinePlanner:
+    """Keeps the centre-line path; re-plans it when the map or its classes change.
+
+    Args:
+        config: planner configuration.
+        start_pose: start of the path in ``map``; if None, the pose of the first
+            :meth:`update` call.
+    """
+
+    def __init__(self, config: CenterlineConfig | None = None, start_pose: Pose2D | None = None):
+        self.config = config if config is not None else CenterlineConfig()
+        self.start_pose = start_pose
+        self.replan_count = 0
+        #: the gates (cone index pairs) of the current path in driving order
+        self.gates: list[tuple[int, int]] = []
+        #: the current path is a closed lap (the whole loop is mapped)
+        self.closed = False
+        self._path: Path2D | None = None
+        self._key: tuple | None = None
+
+    @property
+    def path(self) -> Path2D | None:
+        """The current path (None before the first :meth:`update`)."""
+        return self._path
+
+    def update(
+        self, cones_xy_map_m: np.ndarray, pose: Pose2D, cone_classes: np.ndarray | None = None
+    ) -> Path2D:
+        """Returns the path for the current map (the same object when unchanged).
+
+        Args:
+            cones_xy_map_m: (M, 2) mapped cones in ``map`` (m), in map order.
+            pose: current pose of ``base`` in ``map``; the first one is the start pose
+                when none was given.
+            cone_classes: (M,) class indices (-1 unknown) or ``None``.
+        """
+        if self.start_pose is None:
+            self.start_pose = pose
+        cones = np.asarray(cones_xy_map_m, dtype=np.float64).reshape(-1, 2)
+        classes = None if cone_classes is None else np.asarray(cone_classes).copy()
+        key = (cones.tobytes(), None if classes is None else classes.tobytes())
+        if self._path is not None and key == self._key:
+            return self._path
+        path, gates, closed = plan_centerline(self.start_pose, cones, classes, self.config)
+        self._key = key
+        if self._path is not None and gates == self.gates and closed == self.closed:
+            self._path.cone_sides = path.cone_sides  # same gates: keep the object
+            return self._path
+        self.gates, self.closed = gates, closed
+        self._path = path
+        self.replan_count += 1
+        return path
