@@ -80,23 +80,35 @@ class EventState:
 
 
 class EventJudge:
-    """Judges one Formula Student event in one world.
+    """Judges one Formula Student event.
 
     Args:
-        world: the run's world at its start (``map`` = the start pose: the car faces +x).
         drive: the event's name.
         laps: the laps it is judged over.
+        kinds: (N,) each cone's kind (``sim.world.CONE_KINDS``), blue and yellow cones
+            in driving order.
+        cones_xy_m: (N, 2) the cones in ``map`` (the start pose: the car faces +x).
+        wheelbase_m, track_m: the car's wheel positions in ``base`` (rear axle at 0).
+        x_ref_m: the reference point that crosses the line, ahead of the rear axle (m).
 
     Raises:
-        ValueError: the world has no large orange cones on both sides of the start
-            heading (no start/finish line).
+        ValueError: no large orange cones on both sides of the start heading (no
+            start/finish line).
     """
 
-    def __init__(self, world: World, drive: str, laps: int) -> None:
+    def __init__(
+        self,
+        drive: str,
+        laps: int,
+        kinds: list[str],
+        cones_xy_m: np.ndarray,
+        wheelbase_m: float,
+        track_m: float,
+        x_ref_m: float,
+    ) -> None:
         self.drive = drive
         self.laps = int(laps)
-        kinds = [c.kind for c in world.cones]
-        xy = np.array([[c.x_m, c.y_m] for c in world.cones]).reshape(-1, 2)
+        xy = np.asarray(cones_xy_m, dtype=np.float64).reshape(-1, 2)
         self.blue_xy_m = xy[[k == "fs_small_blue" for k in kinds]]
         self.yellow_xy_m = xy[[k == "fs_small_yellow" for k in kinds]]
         big = xy[[k == "fs_large_orange" for k in kinds]]
@@ -112,17 +124,31 @@ class EventJudge:
             "blue": _closes(self.blue_xy_m),
             "yellow": _closes(self.yellow_xy_m),
         }
-        v = world.vehicle
-        half = 0.5 * v.track_m
+        half = 0.5 * track_m
         #: wheel contact points in ``base``: rear left, rear right, front left, front right
         self.wheels_base_m = np.array(
-            [[0.0, half], [0.0, -half], [v.wheelbase_m, half], [v.wheelbase_m, -half]]
+            [[0.0, half], [0.0, -half], [wheelbase_m, half], [wheelbase_m, -half]]
         )
-        fp = v.footprint_m
-        self.x_ref_m = 0.5 * (fp[0] + fp[1])
+        self.x_ref_m = float(x_ref_m)
         self.state = EventState()
         self._ref_prev: np.ndarray | None = None
         self._distance_m = 0.0
+
+    @classmethod
+    def from_world(cls, world: World, drive: str, laps: int) -> EventJudge:
+        """The judge of ``world``'s cones and car (the reference point: the middle of
+        the car's footprint)."""
+        v = world.vehicle
+        fp = v.footprint_m
+        return cls(
+            drive,
+            laps,
+            [c.kind for c in world.cones],
+            np.array([[c.x_m, c.y_m] for c in world.cones]),
+            v.wheelbase_m,
+            v.track_m,
+            0.5 * (fp[0] + fp[1]),
+        )
 
     def judge(self, t_s: float, x_m: float, y_m: float, yaw_rad: float) -> None:
         """Counts the line crossings and off-course excursions of one control period

@@ -77,7 +77,7 @@ def make_event_judge(scenario: Scenario, world: World) -> EventJudge | None:
     course = scenario.course
     if not isinstance(course, TrackCourse) or course.drive is None:
         return None
-    return EventJudge(world, course.drive, course.event_laps)
+    return EventJudge.from_world(world, course.drive, course.event_laps)
 
 
 class ClosedLoop:

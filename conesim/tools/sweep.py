@@ -53,6 +53,16 @@ RUN_FIELDS = (
     "max_position_error_m",
     "final_yaw_error_rad",
 )
+#: a Formula Student event's per-run fields (``course.drive``), in the records when present
+EVENT_FIELDS = (
+    "laps_completed",
+    "lap_times_s",
+    "doo",
+    "oc",
+    "penalised_time_s",
+    "mean_speed_mps",
+    "real_time_factor",
+)
 
 
 def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
@@ -91,6 +101,8 @@ def run_one(
     err = np.hypot(*(result.est_traj[:, :2] - result.true_traj[:, :2]).T)
     dyaw = wrap_angle(result.est_traj[:, 2] - result.true_traj[:, 2])
     rec: dict[str, Any] = {k: m[k] for k in RUN_FIELDS if k in m}
+    if "event_success" in m:  # an FS event: its own verdict, and its figures
+        rec.update({k: m[k] for k in EVENT_FIELDS}, success=bool(m["event_success"]))
     rec.update(
         seed=int(seed),
         final_position_error_m=float(err[-1]) if len(err) else 0.0,
@@ -181,7 +193,9 @@ def summarise(scenario: str, records: Sequence[dict[str, Any]]) -> dict[str, Any
         names = ("min", "p5", "p25", "p50", "p75", "p95", "max")
         return {name: round(float(v), 4) for name, v in zip(names, qs, strict=True)}
 
+    event = _event_summary(records)
     return {
+        **event,
         "scenario": scenario,
         "runs": n,
         "successes": k,
@@ -192,6 +206,22 @@ def summarise(scenario: str, records: Sequence[dict[str, Any]]) -> dict[str, Any
         "min_clearance_m": quantiles(min_clear),
         "clearance_m": quantiles(all_clear),
         "final_position_error_m": quantiles(final_err),
+    }
+
+
+def _event_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """An FS event's means over the runs (empty unless the records carry them)."""
+    if not records or "doo" not in records[0]:
+        return {}
+    pen = [r["penalised_time_s"] for r in records if r["penalised_time_s"] is not None]
+    speed = [r["mean_speed_mps"] for r in records if r["mean_speed_mps"] is not None]
+    return {
+        "laps_completed_min": min(r["laps_completed"] for r in records),
+        "doo_total": sum(r["doo"] for r in records),
+        "oc_total": sum(r["oc"] for r in records),
+        "penalised_time_s_mean": float(np.mean(pen)) if pen else None,
+        "mean_speed_mps_min": float(min(speed)) if speed else None,
+        "real_time_factor_mean": float(np.mean([r["real_time_factor"] for r in records])),
     }
 
 

@@ -13,25 +13,27 @@ that is the triangulation's cross-track edges and a few diagonals.
 
 1. Search: from the start pose, a beam search (``beam_width`` sequences, ``branch``
    successors each) steps from gate to gate. A successor gate's midpoint is
-   0.5..``max_step_m`` ahead, within ``max_turn_deg`` of the current heading; the gate
-   must be crossed roughly square (its edge within ``max_skew_deg`` of the normal to the
-   step), and its colours must agree with the sides: the cone on the left of the step
-   may not be yellow, the one on the right may not be blue. So a yellow cone seen on the
-   left never makes a gate with the yellow cone across (same colour) nor with its blue
+   0.5..``max_step_m`` ahead, within ``max_turn_deg`` of the current heading, farther
+   than ``used_radius_m`` from every midpoint already on the sequence; the gate must be
+   crossed roughly square (its edge within ``max_skew_deg`` of the normal to the step),
+   and its colours must agree with the sides: the cone on the left of the step may not
+   be yellow, the one on the right may not be blue. So a yellow cone seen on the left
+   never makes a gate with the yellow cone across (same colour) nor with its blue
    neighbours along the boundary (not square): its gate is skipped, as a missing cone's,
    and the path goes on to the next gate. A step costs ``turn_weight * turn^2 +
-   skew_weight * sin(skew)^2``. Where only one boundary is mapped (the inner cones of a bend out of the
-   camera's view, a missing cone), a *virtual gate* stands in: a blue or yellow cone
-   moved ``virtual_half_width_m`` along its boundary's normal, at an extra cost
-   ``virtual_cost``. The sequence that goes furthest wins (length minus ``cost_m`` per
-   unit of cost), a closed lap first. A sequence that comes back to its first gate after ``closure_min_length_m`` is
-   a closed lap: the whole loop is mapped.
-2. The midpoints are smoothed (``smoothing_passes`` of a [1, 2, 1] / 4 average, cyclic on
-   a closed lap), joined to the start pose and interpolated by the centripetal
+   skew_weight * sin(skew)^2``. Where only one boundary is mapped (the inner cones of a
+   bend out of the camera's view, a missing cone), a *virtual gate* stands in: a blue
+   or yellow cone moved ``virtual_half_width_m`` along its boundary's normal, at an
+   extra cost ``virtual_cost``. The sequence that goes furthest wins (its length minus
+   ``cost_m`` per unit of cost), a closed lap first: a sequence that comes back to its
+   first gate after ``closure_min_length_m`` (the whole loop is mapped).
+2. The midpoints are smoothed (``smoothing_passes`` of Taubin's shrink-free lambda/mu
+   smoothing, cyclic on a closed lap), joined to the start pose and interpolated by the centripetal
    Catmull-Rom spline of :mod:`~conesim.stack.planning.line_slalom`, then resampled at
    ``point_spacing_m``. An open sequence goes on ``extend_m`` past its last gate along
-   the circle through the last three midpoints. A closed lap is driven ``laps`` times, then ``runout_m`` more
-   along the lap's beginning, where the path ends (the controller stops there).
+   the circle through the last three midpoints. A closed lap is driven ``laps`` times,
+   then ``runout_m`` more along the lap's beginning, where the path ends (the
+   controller stops there).
 3. Speed profile: ``v = min(max_speed_mps, sqrt(max_lateral_accel_mps2 / kappa))`` with
    the curvature ``kappa`` from pure pursuit's three-point stencil, then a forward pass
    limits acceleration (``max_accel_mps2``) and a backward pass braking
@@ -82,7 +84,7 @@ class CenterlineConfig(BaseModel):
         extend_m: before the lap is closed, the path goes on this far (m) past the last
             gate, on the circle through the last three midpoints (curvature at most
             0.2 1/m), so the car keeps moving and sees the next cones in a bend.
-        smoothing_passes: [1, 2, 1] / 4 passes over the midpoints.
+        smoothing_passes: Taubin smoothing passes over the midpoints.
         point_spacing_m: spacing (m) of the output points.
         straight_length_m: the straight path (m) while no gate is mapped.
         max_speed_mps, max_lateral_accel_mps2, max_accel_mps2, max_decel_mps2: the
@@ -147,9 +149,13 @@ def virtual_gates(cones_xy_m: np.ndarray, classes: np.ndarray, half_width_m: flo
         near = near[np.hypot(*(cones_xy_m[near] - cones_xy_m[i]).T) <= 8.0]
         if len(near) == 0:
             continue
-        a, b = (cones_xy_m[near[0]], cones_xy_m[near[1]]) if len(near) == 2 else (
-            cones_xy_m[i],
-            cones_xy_m[near[0]],
+        a, b = (
+            (cones_xy_m[near[0]], cones_xy_m[near[1]])
+            if len(near) == 2
+            else (
+                cones_xy_m[i],
+                cones_xy_m[near[0]],
+            )
         )
         t = (b - a) / max(float(np.hypot(*(b - a))), 1e-9)
         n = np.array([-t[1], t[0]])
@@ -315,17 +321,24 @@ def _distinct(beams: list[_Beam]) -> list[_Beam]:
     return out
 
 
+#: Taubin's shrink-free smoothing weights (G. Taubin, "A signal processing approach to
+#: fair surface design", SIGGRAPH 1995): a smoothing step, then an inflating one
+_TAUBIN = (0.5, -0.53)
+
+
 def smooth_points(xy: np.ndarray, passes: int, closed: bool) -> np.ndarray:
-    """``passes`` of the [1, 2, 1] / 4 average; an open polyline keeps its end points."""
+    """``passes`` of Taubin's lambda/mu smoothing (``p += w * (mean of the neighbours -
+    p)`` with ``w = 0.5`` then ``-0.53``: the [1, 2, 1] / 4 average without its shrinking
+    of bends); an open polyline keeps its end points."""
     p = np.asarray(xy, dtype=np.float64).copy()
     if len(p) < 3:
         return p
     for _ in range(passes):
-        prev, nxt = np.roll(p, 1, axis=0), np.roll(p, -1, axis=0)
-        q = 0.25 * prev + 0.5 * p + 0.25 * nxt
-        if not closed:
-            q[0], q[-1] = p[0], p[-1]
-        p = q
+        for w in _TAUBIN:
+            lap = 0.5 * (np.roll(p, 1, axis=0) + np.roll(p, -1, axis=0)) - p
+            if not closed:
+                lap[0] = lap[-1] = 0.0
+            p = p + w * lap
     return p
 
 
