@@ -31,7 +31,11 @@ def cmd_dataset(args: argparse.Namespace) -> int:
     with progress_bar(f"dataset {args.split}", args.quiet) as bar:
         task = bar.add_task("crops", total=args.n)
         arrays, meta = generate(
-            args.split, args.n, args.seed, progress=lambda k: bar.update(task, completed=k)
+            args.split,
+            args.n,
+            args.seed,
+            progress=lambda k: bar.update(task, completed=k),
+            cones=args.cones,
         )
     path = write_split(Path(args.out), args.split, arrays, meta)
     Console().print(dataset_table(meta))
@@ -51,6 +55,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if not 1 <= args.threads <= 2:
         raise UserError(f"--threads: must be 1 or 2 (got {args.threads})")
     cfg = TrainConfig(iterations=args.iterations, threads=args.threads, l1=args.l1)
+    if args.classes == "fs":
+        return _train_colour(args, data, cfg)
     with progress_bar("train", args.quiet) as bar:
         task = bar.add_task("iterations", total=args.iterations)
         net, meta = train(
@@ -60,6 +66,42 @@ def cmd_train(args: argparse.Namespace) -> int:
     save(net, meta, out)
     Console().print(training_table(meta.training["metrics"], meta.threshold))
     Console().print(wrote_line([out]), highlight=False)
+    return EXIT_OK
+
+
+def _train_colour(args: argparse.Namespace, data: Path, cfg) -> int:
+    """``conesim train --classes fs``: the colour CNN, its confusion matrix picture."""
+    import numpy as np
+    from rich.console import Console
+
+    from conesim.tools.train import save
+    from conesim.tools.train_colour import plot_confusion, train_colour
+
+    with progress_bar("train (colour)", args.quiet) as bar:
+        task = bar.add_task("iterations", total=args.iterations)
+        net, meta = train_colour(
+            data, args.seed, cfg, progress=lambda it, _loss: bar.update(task, completed=it)
+        )
+    out = Path(args.out)
+    save(net, meta, out)
+    m = meta.training["metrics"]
+    written = [out]
+    for split, fig in m.items():
+        rec = ", ".join(f"{k} {v:.4f}" for k, v in fig["recall"].items() if v is not None)
+        Console().print(
+            f"{split}: n {fig['n']}, accuracy {fig['accuracy']:.4f}, recall: {rec}; "
+            f"blue<->yellow {fig['blue_yellow_confusions']}",
+            highlight=False,
+        )
+    if "validation" in m and args.confusion:
+        title = f"colour CNN, validation split ({m['validation']['n']} crops)"
+        cm = np.array(m["validation"]["confusion"])
+        written.append(plot_confusion(cm, Path(args.confusion), title))
+    Console().print(
+        f"ms per crop (batched, 1 thread): {meta.training['ms_per_crop_batched_1_thread']:.4f}",
+        highlight=False,
+    )
+    Console().print(wrote_line(written), highlight=False)
     return EXIT_OK
 
 
@@ -177,6 +219,13 @@ def add_perception_verbs(sub: Any) -> None:
     d.add_argument("--n", type=int, required=True, help="number of crops")
     d.add_argument("--out", default="data/crops", help="output folder (default data/crops)")
     d.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    d.add_argument(
+        "--cones",
+        choices=("thesis", "fs"),
+        default="thesis",
+        help="cone mix: thesis (mostly the thesis' cone, default) or fs (mostly Formula "
+        "Student blue, yellow, small and large orange cones: the colour classifier's data)",
+    )
     d.add_argument("--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=cmd_dataset)
 
@@ -193,6 +242,18 @@ def add_perception_verbs(sub: Any) -> None:
     t.add_argument("--iterations", type=int, default=2000, help="default 2000 (the thesis)")
     t.add_argument("--l1", type=float, default=1e-4, help="L1 factor (default 1e-4)")
     t.add_argument("--threads", type=int, default=1, help="torch threads, 1 or 2")
+    t.add_argument(
+        "--classes",
+        choices=("binary", "fs"),
+        default="binary",
+        help="binary: cone / not cone (the thesis, default); fs: background, blue, yellow, "
+        "small orange, large orange (data from conesim dataset --cones fs)",
+    )
+    t.add_argument(
+        "--confusion",
+        default="docs/fs_colour_confusion.png",
+        help="with --classes fs: the validation confusion matrix picture",
+    )
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_train)
 

@@ -100,7 +100,9 @@ _REGISTRY: dict[str, dict[str, Factory]] = {
     "estimator": {
         n: _estimator(n) for n in ("ground_truth", "bicycle", "vio_drift", "gnss", "cone_slam")
     },
-    "classifier": {n: _classifier(n) for n in ("cnn", "colour", "triangle", "filtered_cnn")},
+    "classifier": {
+        n: _classifier(n) for n in ("cnn", "colour", "triangle", "filtered_cnn", "fs_cnn")
+    },
     "planner": {
         "cosine_slalom": _cosine_slalom,
         "line_slalom": _line_slalom,

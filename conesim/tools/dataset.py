@@ -111,6 +111,16 @@ CONE_SLOTS = (
     + ("fs_small_orange",) * 2
     + ("fs_small_blue", "fs_small_yellow")
 )
+#: ``--cones fs``: the Formula Student mix, for the colour classifier (the same number
+#: of slots: blue, yellow, small and large orange cones three each, two thesis cones)
+FS_CONE_SLOTS = (
+    ("thesis_cone",) * 2
+    + ("fs_large_orange",) * 3
+    + ("fs_small_orange",) * 3
+    + ("fs_small_blue",) * 3
+    + ("fs_small_yellow",) * 3
+)
+CONE_MIXES = {"thesis": CONE_SLOTS, "fs": FS_CONE_SLOTS}
 PROP_SLOTS = (
     ("facade",) * 6
     + ("parked_car",) * 3
@@ -123,9 +133,9 @@ PROP_SLOTS = (
 _PARKED_X_M = -1000.0  # inactive slots wait far behind the car
 
 
-def pool_world() -> World:
+def pool_world(cone_slots: tuple[str, ...] = CONE_SLOTS) -> World:
     """One world holding every slot (built once per split; scenes move its objects)."""
-    cones = [Placement(k, _PARKED_X_M - 5.0 * i, 0.0) for i, k in enumerate(CONE_SLOTS)]
+    cones = [Placement(k, _PARKED_X_M - 5.0 * i, 0.0) for i, k in enumerate(cone_slots)]
     props = [Placement(k, _PARKED_X_M - 30.0 * j, 300.0) for j, k in enumerate(PROP_SLOTS)]
     world = build_world(cones, props)
     # No physics runs here; sleeping would freeze the moved static bodies' kinematics.
@@ -137,13 +147,15 @@ def _far_from(xy: tuple[float, float], taken: list[tuple[float, float]], d_m: fl
     return all(math.hypot(xy[0] - a, xy[1] - b) >= d_m for a, b in taken)
 
 
-def random_scene(rng: np.random.Generator) -> tuple[dict[int, tuple], dict[int, tuple]]:
+def random_scene(
+    rng: np.random.Generator, n_cone_slots: int = len(CONE_SLOTS)
+) -> tuple[dict[int, tuple], dict[int, tuple]]:
     """Random poses ``slot -> (x_m, y_m, yaw_rad)`` for some cone and prop slots: cones
     4-36 m ahead of the start, mostly in the camera's view; facades along both sides;
     distractors in and beside the corridor."""
     cones: dict[int, tuple] = {}
     taken: list[tuple[float, float]] = []
-    for i in rng.permutation(len(CONE_SLOTS))[: int(rng.integers(3, 11))]:
+    for i in rng.permutation(n_cone_slots)[: int(rng.integers(3, 11))]:
         x = float(rng.uniform(4.0, 36.0))
         xy = (x, float(rng.uniform(-0.5, 0.5) * x * 0.7 + rng.uniform(-1.0, 1.0)))
         if _far_from(xy, taken, 1.5):
@@ -261,6 +273,7 @@ def generate(
     seed: int = 0,
     config: PerceptionConfig | None = None,
     progress: Callable[[int], None] | None = None,
+    cones: str = "thesis",
 ) -> tuple[dict[str, np.ndarray], dict]:
     """Makes at least ``n`` labelled crops of one split.
 
@@ -270,6 +283,8 @@ def generate(
         seed: base seed (same seed and split = the same data, bit for bit).
         config: candidate and crop settings (the closed loop's defaults if None).
         progress: called with the number of crops collected so far.
+        cones: the cone mix, ``thesis`` (mostly the thesis' cone) or ``fs`` (mostly
+            Formula Student cones: :data:`FS_CONE_SLOTS`).
 
     Returns:
         The arrays for the ``.npz`` and a metadata dict.
@@ -282,15 +297,16 @@ def generate(
     lights: list[dict] = []
     t0 = time.perf_counter()
     scene_id = 0
-    world = pool_world()
+    slots = CONE_MIXES[cones]
+    world = pool_world(slots)
     lidar = Vlp16(world, LidarConfig(), component_rng(seed, f"{split}/lidar"))
     camera = Camera(world, CameraConfig(), component_rng(seed, f"{split}/camera"))
     try:
         while len(out) < n:
-            cones, props = random_scene(rng)
+            placed, props = random_scene(rng, len(slots))
             lighting = scene_lighting(split, rng)
             lights.append(lighting.model_dump())
-            apply_scene(world, cones, props, lighting)
+            apply_scene(world, placed, props, lighting)
             for _ in range(POSES_PER_SCENE):
                 x, y = float(rng.uniform(-4.0, 14.0)), float(rng.uniform(-2.0, 2.0))
                 set_vehicle_pose(world, x, y, float(rng.uniform(-0.35, 0.35)))
@@ -307,6 +323,7 @@ def generate(
     meta = {
         "split": split,
         "seed": seed,
+        "cones": cones,
         "n": int(len(arrays["labels"])),
         "positives": int(arrays["labels"].sum()),
         "scenes": scene_id,

@@ -11,6 +11,9 @@ Sources (the thesis, "Alternative Approaches" and "Experimental Results"):
 - ``cnn``: the small LAB CNN (:mod:`conesim.stack.perception.cnn`).
 - ``filtered_cnn``: colour *and* triangle as a cheap prefilter; the CNN only sees what
   passes (thesis table "Comparison CNN with filtered CNN").
+- ``fs_cnn`` (beyond the thesis): the LAB CNN with one output per Formula Student class
+  (background, blue, yellow, small orange, large orange); the probability is that of
+  *a* cone (1 - background), and :meth:`FsCnnClassifier.predict_classes` names which.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from conesim.stack.perception.cnn import CnnMeta, ConeNet, load_cnn, to_input
 from conesim.stack.perception.config import (
     CLASSIFIER_NAMES,
     DEFAULT_WEIGHTS,
+    FS_WEIGHTS,
     ColourConfig,
     TriangleConfig,
 )
@@ -185,6 +189,51 @@ class FilteredCnnClassifier(_Thresholded):
         return out
 
 
+class FsCnnClassifier(_Thresholded):
+    """The Formula Student colour CNN: ``predict_proba`` = 1 - P(background), accepted
+    when the most probable class is a cone; :meth:`predict_classes` gives each crop's
+    most probable cone class and its probability."""
+
+    name = "fs_cnn"
+
+    def __init__(self, net: ConeNet, meta: CnnMeta) -> None:
+        if len(meta.classes) < 2:
+            raise ValueError("fs_cnn needs a multi-class network (classes in its sidecar)")
+        self.net, self.meta = net, meta
+        self.classes = tuple(meta.classes)
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    @classmethod
+    def load(cls, weights_path: Path = FS_WEIGHTS) -> FsCnnClassifier:
+        return cls(*load_cnn(weights_path))
+
+    @torch.inference_mode()
+    def softmax(self, crops_rgb: np.ndarray) -> np.ndarray:
+        """(N, C) class probabilities."""
+        if len(crops_rgb) == 0:
+            return np.zeros((0, len(self.classes)))
+        return torch.softmax(self.net(to_input(crops_rgb, self.meta)), dim=1).double().numpy()
+
+    def predict_proba(self, crops_rgb: np.ndarray) -> np.ndarray:
+        return 1.0 - self.softmax(crops_rgb)[:, 0]
+
+    def classify(self, crops_rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.softmax(crops_rgb)
+        self._last = (p, np.asarray(crops_rgb).shape[:1])
+        return 1.0 - p[:, 0], p.argmax(axis=1) > 0
+
+    def predict_classes(self, crops_rgb: np.ndarray) -> tuple[list[str | None], np.ndarray]:
+        """Each crop's most probable cone class (``None`` for the background) and its
+        probability (reuses the last :meth:`classify` of the same crops)."""
+        last = self._last
+        p = last[0] if last is not None and last[1] == np.asarray(crops_rgb).shape[:1] else None
+        if p is None:
+            p = self.softmax(crops_rgb)
+        k = p.argmax(axis=1)
+        names = [self.classes[i] if i > 0 else None for i in k.tolist()]
+        return names, p[np.arange(len(k)), k]
+
+
 def make_classifier(
     name: str,
     weights_path: Path = DEFAULT_WEIGHTS,
@@ -192,7 +241,10 @@ def make_classifier(
     colour: ColourConfig | None = None,
     triangle: TriangleConfig | None = None,
 ) -> CropClassifier:
-    """A classifier by name (``cnn``, ``colour``, ``triangle``, ``filtered_cnn``)."""
+    """A classifier by name (``cnn``, ``colour``, ``triangle``, ``filtered_cnn``,
+    ``fs_cnn``: its own weights unless ``weights_path`` names others)."""
+    if name == "fs_cnn":
+        return FsCnnClassifier.load(FS_WEIGHTS if weights_path == DEFAULT_WEIGHTS else weights_path)
     if name == "colour":
         return ColourClassifier(colour)
     if name == "triangle":

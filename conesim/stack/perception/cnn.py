@@ -5,7 +5,9 @@ converted to the LAB colour space (colour separated from brightness) and normali
 trained with L1 regularisation. Its exact layer sizes are in a figure the text does not
 reproduce; this network is sized for <= 0.2 ms per crop batched on one CPU core: three
 3x3 conv + ReLU + 2x2 max-pool blocks (8, 16, 16 channels) on a 32x32 crop, then one
-linear layer to a logit.
+linear layer to a logit. The Formula Student colour network (``classes`` in its
+sidecar) is the same network with one logit per class in its output layer
+(background, blue, yellow, small orange, large orange; a softmax over them).
 
 Weights are a plain ``state_dict`` (``torch.load(path, weights_only=True)``) with a
 JSON sidecar (``<name>.json``) holding the input size, the LAB normalisation, the
@@ -34,6 +36,9 @@ class CnnMeta:
     lab_std: tuple[float, float, float] = (64.0, 16.0, 16.0)
     threshold: float = 0.5
     training: dict = field(default_factory=dict)
+    #: the output classes of a multi-class network (index 0 the background); empty: the
+    #: binary cone / not-cone network
+    classes: tuple[str, ...] = ()
 
     def write(self, path: Path) -> None:
         path.write_text(json.dumps(asdict(self), indent=2) + "\n", encoding="utf-8")
@@ -44,6 +49,7 @@ class CnnMeta:
         raw["channels"] = tuple(raw["channels"])
         raw["lab_mean"] = tuple(raw["lab_mean"])
         raw["lab_std"] = tuple(raw["lab_std"])
+        raw["classes"] = tuple(raw.get("classes", ()))
         return cls(**raw)
 
 
@@ -54,9 +60,14 @@ def sidecar_path(weights_path: Path) -> Path:
 
 class ConeNet(nn.Module):
     """Three conv blocks and a linear layer; input (N, 3, S, S) normalised LAB, output
-    (N,) logits (cone vs not)."""
+    (N,) logits (cone vs not), or (N, n_classes) logits for ``n_classes > 1``."""
 
-    def __init__(self, input_px: int = 32, channels: tuple[int, int, int] = (8, 16, 16)):
+    def __init__(
+        self,
+        input_px: int = 32,
+        channels: tuple[int, int, int] = (8, 16, 16),
+        n_classes: int = 1,
+    ):
         super().__init__()
         if input_px % 8:
             raise ValueError(f"input_px must be a multiple of 8 (got {input_px})")
@@ -72,10 +83,12 @@ class ConeNet(nn.Module):
             nn.ReLU(inplace=True),
             nn.MaxPool2d(2),
         )
-        self.head = nn.Linear(c3 * (input_px // 8) ** 2, 1)
+        self.n_classes = int(n_classes)
+        self.head = nn.Linear(c3 * (input_px // 8) ** 2, self.n_classes)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.head(torch.flatten(self.features(x), 1)).squeeze(1)
+        out = self.head(torch.flatten(self.features(x), 1))
+        return out.squeeze(1) if self.n_classes == 1 else out
 
     def l1_penalty(self) -> torch.Tensor:
         """Sum of |w| over the weights (not the biases): the thesis' L1 regulariser."""
@@ -104,7 +117,7 @@ def load_cnn(weights_path: Path) -> tuple[ConeNet, CnnMeta]:
     """Loads a trained network (state_dict, ``weights_only=True``) and its sidecar."""
     weights_path = Path(weights_path)
     meta = CnnMeta.read(sidecar_path(weights_path))
-    net = ConeNet(meta.input_px, meta.channels)
+    net = ConeNet(meta.input_px, meta.channels, max(len(meta.classes), 1))
     net.load_state_dict(torch.load(weights_path, weights_only=True, map_location="cpu"))
     net.eval()
     return net, meta

@@ -16,7 +16,10 @@ from conesim.stack.perception.candidates import CandidateConfig
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 DEFAULT_WEIGHTS = REPO_ROOT / "assets" / "models" / "cone_cnn.pt"
-ClassifierName = Literal["cnn", "colour", "triangle", "filtered_cnn"]
+#: the Formula Student colour network (``classifier = "fs_cnn"``)
+FS_WEIGHTS = REPO_ROOT / "assets" / "models" / "fs_colour_cnn.pt"
+ClassifierName = Literal["cnn", "colour", "triangle", "filtered_cnn", "fs_cnn"]
+#: the thesis' four (``conesim eval-classifiers`` compares them)
 CLASSIFIER_NAMES: tuple[str, ...] = ("cnn", "colour", "triangle", "filtered_cnn")
 
 

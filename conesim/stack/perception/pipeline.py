@@ -144,14 +144,22 @@ class PerceptionPipeline:
         dbg.scores, dbg.accepted = np.asarray(scores), np.asarray(accepted, dtype=bool)
         self.last_debug = dbg
         xy_base = transform_points(cloud.T_base_from_lidar, dbg.candidates_xyz_lidar_m)[:, :2]
+        accepted = np.flatnonzero(dbg.accepted)
+        names: list[str | None] = [None] * len(dbg.accepted)
+        probs = np.zeros(len(dbg.accepted))
+        if hasattr(self.classifier, "predict_classes") and len(accepted):
+            # a colour classifier names the class of each crop (FS cones)
+            names, probs = self.classifier.predict_classes(dbg.crops)
         return [
             ConeDetection(
                 xy_base_m=xy_base[i].copy(),
                 score=float(dbg.scores[i]),
                 t_s=float(dbg.candidates_t_s[i]) if now_t_s is None else now_t_s,
                 range_m=float(np.hypot(*xy_base[i])),
+                cone_class=names[i],
+                class_prob=float(probs[i]) if names[i] is not None else 0.0,
             )
-            for i in np.flatnonzero(dbg.accepted)
+            for i in accepted
         ]
 
 
