@@ -194,6 +194,31 @@ class EventJudge:
         return event_metrics(self.drive, self.laps, self.state, doo, self._distance_m)
 
 
+#: the class (the track tag) of each FS cone kind
+TAG_OF_KIND = {
+    "fs_small_blue": "blue",
+    "fs_small_yellow": "yellow",
+    "fs_small_orange": "orange",
+    "fs_large_orange": "big_orange",
+}
+
+
+def map_class_figures(
+    truth_index: list[int], map_classes: list[str | None], kinds: list[str]
+) -> dict[str, int]:
+    """How many mapped cones carry a class other than their true cone's
+    (``map_class_errors``) or none (``map_class_unknown``); false cones are not counted."""
+    errors = unknown = 0
+    for i, name in zip(truth_index, map_classes, strict=False):
+        if i < 0:
+            continue
+        if name is None:
+            unknown += 1
+        elif name != TAG_OF_KIND.get(kinds[i]):
+            errors += 1
+    return {"map_class_errors": errors, "map_class_unknown": unknown}
+
+
 def _closes(line_xy: np.ndarray) -> bool:
     """A loop: the line's last cone is within three median spacings (at least 12 m) of
     its first, and the line is at least four times longer than that gap."""

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from conesim.course import TrackCourse
-from conesim.events import EventJudge
+from conesim.events import EventJudge, map_class_figures
 from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, VehicleCommand, WheelOdometry
 from conesim.referee import PeriodNews, Referee
 from conesim.rng import component_rng
@@ -373,6 +373,11 @@ class RunResult:
         }
         if loop.event is not None:
             m.update(loop.event.metrics(doo=int(ref.hit.sum())))
+            m.update(
+                map_class_figures(
+                    ref.map_truth_index, a.cone_map.cone_class_names, [c.kind for c in w.cones]
+                )
+            )
         return cls(
             metrics=m,
             true_traj=traj,

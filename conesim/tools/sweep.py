@@ -62,6 +62,7 @@ EVENT_FIELDS = (
     "penalised_time_s",
     "mean_speed_mps",
     "real_time_factor",
+    "map_class_errors",
 )
 
 
@@ -222,6 +223,7 @@ def _event_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "penalised_time_s_mean": float(np.mean(pen)) if pen else None,
         "mean_speed_mps_min": float(min(speed)) if speed else None,
         "real_time_factor_mean": float(np.mean([r["real_time_factor"] for r in records])),
+        "map_class_errors_total": sum(r["map_class_errors"] for r in records),
     }
 
 
