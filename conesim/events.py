@@ -8,7 +8,9 @@ control period it reads the car's true pose and the referee's hit cones:
   (FS Handbook: timekeeping at the line of the large orange cones). The reference point is
   the middle of the car's footprint; a crossing is a step of it through the segment in the
   direction the car faced at the start. The first crossing starts lap 1; each further one
-  ends a lap. The event is complete after ``laps`` laps.
+  ends a lap. The event is complete after ``laps`` laps. Large orange cones more than 4 m
+  ahead of or behind the group nearest the start make a separate finish line
+  (acceleration: the run is timed from the start line to the finish line).
 - *DOO* (a cone down or out, +2 s each, FS rules D 8): a cone the referee counts as hit
   (touched, tilted over 20 deg or displaced over 5 cm; stricter than the rules' "down or
   out of its marked position").
@@ -112,14 +114,23 @@ class EventJudge:
         self.blue_xy_m = xy[[k == "fs_small_blue" for k in kinds]]
         self.yellow_xy_m = xy[[k == "fs_small_yellow" for k in kinds]]
         big = xy[[k == "fs_large_orange" for k in kinds]]
-        left, right = big[big[:, 1] > 0], big[big[:, 1] <= 0]
-        if not len(left) or not len(right):
-            raise ValueError(f"{drive}: no large orange cones on both sides of the start")
-        self.line_xy_m = np.array([left.mean(axis=0), right.mean(axis=0)])
-        d = self.line_xy_m[1] - self.line_xy_m[0]
-        normal = np.array([-d[1], d[0]])
-        #: the line's normal in the start heading's direction (+x in ``map``)
-        self.line_normal = normal if normal[0] >= 0 else -normal
+        if not len(big):
+            raise ValueError(f"{drive}: no large orange cones (no start/finish line)")
+        # The large orange cones within 4 m along the start heading (x) of the one
+        # nearest the start make the start line; the rest, if any, a separate finish
+        # line (acceleration).
+        near = np.abs(big[:, 0] - big[np.hypot(*big.T).argmin(), 0]) <= 4.0
+        self.lines_xy_m = [_line(big[near], drive)]
+        if (~near).any():
+            self.lines_xy_m.append(_line(big[~near], drive))
+        self.line_xy_m = self.lines_xy_m[0]
+        normals = []
+        for a, b in self.lines_xy_m:
+            n = np.array([-(b - a)[1], (b - a)[0]])
+            normals.append(n if n[0] >= 0 else -n)
+        #: each line's normal in the start heading's direction (+x in ``map``)
+        self.line_normals = normals
+        self.line_normal = normals[0]
         self.closed = {
             "blue": _closes(self.blue_xy_m),
             "yellow": _closes(self.yellow_xy_m),
@@ -156,8 +167,10 @@ class EventJudge:
         c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         ref = np.array([x_m + c * self.x_ref_m, y_m + s * self.x_ref_m])
         if self._ref_prev is not None:
-            a, b = self.line_xy_m
-            forward = float((ref - self._ref_prev) @ self.line_normal) > 0.0
+            # the first crossing is of the start line, later ones of the finish line
+            k = min(len(self.state.crossings_t_s), len(self.lines_xy_m) - 1)
+            a, b = self.lines_xy_m[k]
+            forward = float((ref - self._ref_prev) @ self.line_normals[k]) > 0.0
             if segments_cross(self._ref_prev, ref, a, b) and forward:
                 self.state.crossings_t_s.append(float(t_s))
             if self.state.crossings_t_s and len(self.state.crossings_t_s) <= self.laps:
@@ -217,6 +230,15 @@ def map_class_figures(
         elif name != TAG_OF_KIND.get(kinds[i]):
             errors += 1
     return {"map_class_errors": errors, "map_class_unknown": unknown}
+
+
+def _line(big_xy: np.ndarray, drive: str) -> np.ndarray:
+    """(2, 2) the line between the middle of the large orange cones on the left (y > 0
+    in ``map``) and of those on the right."""
+    left, right = big_xy[big_xy[:, 1] > 0], big_xy[big_xy[:, 1] <= 0]
+    if not len(left) or not len(right):
+        raise ValueError(f"{drive}: no large orange cones on both sides of the line")
+    return np.array([left.mean(axis=0), right.mean(axis=0)])
 
 
 def _closes(line_xy: np.ndarray) -> bool:

@@ -31,9 +31,9 @@ that is the triangulation's cross-track edges and a few diagonals.
    smoothing, cyclic on a closed lap), joined to the start pose and interpolated by the centripetal
    Catmull-Rom spline of :mod:`~conesim.stack.planning.line_slalom`, then resampled at
    ``point_spacing_m``. An open sequence goes on ``extend_m`` past its last gate along
-   the circle through the last three midpoints. A closed lap is driven ``laps`` times,
-   then ``runout_m`` more along the lap's beginning, where the path ends (the
-   controller stops there).
+   the circle through the last three midpoints, ending 4 m short of a cone in its way.
+   A closed lap is driven ``laps`` times, then ``runout_m`` more along the lap's
+   beginning, where the path ends (the controller stops there).
 3. Speed profile: ``v = min(max_speed_mps, sqrt(max_lateral_accel_mps2 / kappa))`` with
    the curvature ``kappa`` from pure pursuit's three-point stencil, then a forward pass
    limits acceleration (``max_accel_mps2``) and a backward pass braking
@@ -66,6 +66,8 @@ class CenterlineConfig(BaseModel):
 
     Attributes:
         width_min_m, width_max_m: the distance (m) between a gate's two cones.
+        gate_cone_clearance_m: a gate with a third cone this close (m) to it is none
+            (a row of cones across the track ends it).
         neighbours: a cone's gates are with its this many nearest compatible cones.
         max_step_m: the longest step (m) from one gate's midpoint to the next.
         max_turn_deg: the largest heading change of one step (deg).
@@ -96,6 +98,7 @@ class CenterlineConfig(BaseModel):
 
     width_min_m: float = Field(2.0, gt=0.0, le=20.0)
     width_max_m: float = Field(7.0, gt=0.0, le=30.0)
+    gate_cone_clearance_m: float = Field(0.5, ge=0.0, le=5.0)
     neighbours: int = Field(2, ge=1, le=6)
     max_step_m: float = Field(9.0, gt=0.5, le=50.0)
     max_turn_deg: float = Field(60.0, gt=0.0, lt=180.0)
@@ -199,6 +202,8 @@ def find_gates(cones_xy_m: np.ndarray, classes: np.ndarray, config: CenterlineCo
     pick &= ok
     pick |= pick.T
     i, j = np.nonzero(np.triu(pick, 1))
+    keep = _clear_of_cones(cones_xy_m, i, j, config.gate_cone_clearance_m)
+    i, j = i[keep], j[keep]
     pairs = np.column_stack([i, j]).astype(np.int64)
     a, b = cones_xy_m[i], cones_xy_m[j]
     e = b - a
@@ -214,6 +219,22 @@ def find_gates(cones_xy_m: np.ndarray, classes: np.ndarray, config: CenterlineCo
         np.vstack([real.edge, v.edge]),
         np.concatenate([real.virtual, v.virtual]),
     )
+
+
+def _clear_of_cones(cones_xy_m: np.ndarray, i: np.ndarray, j: np.ndarray, r_m: float):
+    """(G,) whether no third cone lies within ``r_m`` of the segment between cones ``i``
+    and ``j`` (a row of cones across the track is a wall, not a gate)."""
+    if len(i) == 0 or r_m <= 0.0:
+        return np.ones(len(i), dtype=bool)
+    a, b = cones_xy_m[i], cones_xy_m[j]
+    d = b - a
+    rel = cones_xy_m[None, :, :] - a[:, None, :]
+    t = np.clip(np.einsum("gmk,gk->gm", rel, d) / np.einsum("gk,gk->g", d, d)[:, None], 0, 1)
+    foot = a[:, None, :] + t[..., None] * d[:, None, :]
+    dist = np.hypot(*(cones_xy_m[None] - foot).transpose(2, 0, 1))
+    m = np.arange(len(cones_xy_m))
+    dist[(m[None, :] == i[:, None]) | (m[None, :] == j[:, None])] = np.inf
+    return dist.min(axis=1) > r_m
 
 
 @dataclass
@@ -400,15 +421,35 @@ def _extension(pts: np.ndarray, length_m: float) -> np.ndarray:
     return pts[-1] + np.column_stack([dx, dy])
 
 
+def _stop_short(ext: np.ndarray, start: np.ndarray, cones_xy_m: np.ndarray) -> np.ndarray:
+    """``ext`` up to 4 m (about the car's length from the rear axle) before the first of
+    its points that has a cone within 1 m (a cone on the way, not beside it)."""
+    if len(ext) == 0 or len(cones_xy_m) == 0:
+        return ext
+    rel = ext[:, None, :] - cones_xy_m[None, :, :]
+    blocked = np.flatnonzero(np.hypot(rel[..., 0], rel[..., 1]).min(axis=1) < 1.0)
+    if len(blocked) == 0:
+        return ext
+    s = np.cumsum(np.hypot(*np.diff(np.vstack([start, ext]), axis=0).T))
+    return ext[s < s[blocked[0]] - 4.0]
+
+
 def centerline_points(
-    start_pose: Pose2D, mids_m: np.ndarray, closed: bool, config: CenterlineConfig
+    start_pose: Pose2D,
+    mids_m: np.ndarray,
+    closed: bool,
+    config: CenterlineConfig,
+    cones_xy_m: np.ndarray | None = None,
 ) -> np.ndarray:
     """The polyline the spline runs through: the start, the smoothed midpoints (a closed
     lap ``laps`` times and the run-out)."""
     start = np.array([[start_pose.x_m, start_pose.y_m]])
     if not closed:
         pts = np.vstack([start, smooth_points(mids_m, config.smoothing_passes, False)])
-        return np.vstack([pts, _extension(pts, config.extend_m)])
+        ext = _extension(pts, config.extend_m)
+        if cones_xy_m is not None:
+            ext = _stop_short(ext, pts[-1], cones_xy_m)
+        return np.vstack([pts, ext])
     loop = smooth_points(mids_m, config.smoothing_passes, True)
     laps = np.vstack([loop] * config.laps + [loop[:1]])
     runout = _arc_prefix(loop, config.runout_m) if config.runout_m > 0 else np.zeros((0, 2))
@@ -448,7 +489,8 @@ def plan_centerline(
         x = np.linspace(0.0, config.straight_length_m, n)
         xy = start_pose.transform_to_map(np.column_stack([x, np.zeros(n)]))
     else:
-        pts = _distinct_points(centerline_points(start_pose, gates.mid_m[seq], closed, config))
+        pts = centerline_points(start_pose, gates.mid_m[seq], closed, config, cones)
+        pts = _distinct_points(pts)
         xy = pts if len(pts) < 2 else resample_path(catmull_rom(pts)[0], config.point_spacing_m)
     path = Path2D(xy_map_m=xy, cone_sides=sides, speed_mps=speed_profile(xy, config))
     return path, [tuple(p) for p in gates.pairs[seq].tolist()], closed
@@ -499,8 +541,9 @@ class CenterlinePlanner:
             return self._path
         path, gates, closed = plan_centerline(self.start_pose, cones, classes, self.config)
         self._key = key
-        if self._path is not None and gates == self.gates and closed == self.closed:
-            self._path.cone_sides = path.cone_sides  # same gates: keep the object
+        if self._path is not None and np.array_equal(path.xy_map_m, self._path.xy_map_m):
+            self._path.cone_sides = path.cone_sides  # the same path: keep the object
+            self.gates, self.closed = gates, closed
             return self._path
         self.gates, self.closed = gates, closed
         self._path = path
