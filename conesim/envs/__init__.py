@@ -1,4 +1,5 @@
-"""Gymnasium environments: ``conesim/Slalom-v0`` (:mod:`conesim.envs.slalom`).
+"""Gymnasium environments: ``conesim/Slalom-v0`` (:mod:`conesim.envs.slalom`) and
+``conesim/Trackdrive-v0`` (:mod:`conesim.envs.trackdrive`).
 
 Importing this package registers them with Gymnasium, with a string entry point: the env
 module (and the closed loop behind it) loads only on ``gymnasium.make``. Without an
@@ -17,4 +18,14 @@ if "conesim/Slalom-v0" not in gymnasium.registry:  # a worker process may have i
         id="conesim/Slalom-v0",
         entry_point="conesim.envs.slalom:SlalomEnv",
         max_episode_steps=SLALOM_MAX_EPISODE_STEPS,
+    )
+
+#: 220 s at 20 Hz (:data:`conesim.envs.trackdrive.MAX_EPISODE_STEPS`)
+TRACKDRIVE_MAX_EPISODE_STEPS = 4400
+
+if "conesim/Trackdrive-v0" not in gymnasium.registry:
+    gymnasium.register(
+        id="conesim/Trackdrive-v0",
+        entry_point="conesim.envs.trackdrive:TrackdriveEnv",
+        max_episode_steps=TRACKDRIVE_MAX_EPISODE_STEPS,
     )
