@@ -31,7 +31,7 @@ The terms of ``Slalom-v0`` with the FS penalties as weights, in ``info["reward_t
 | ``off_course`` | ``- off_course * n``, n new off-course excursions (OC, +10 s) | 1 / excursion |
 | ``lateral_error`` | ``- lateral_per_m * abs(cross-track error)`` | 1 / m |
 | ``steer_rate`` | ``- steer_rate * (change of steering command / steer_lock) ** 2`` | 1 |
-| ``wrong_side`` | ``- wrong_side * n`` (weight 0 by default: the boundaries are the rule) | 1 / cone |
+| ``wrong_side`` | ``- wrong_side * n`` (weight 0 by default) | 1 / cone |
 
 DOO and OC are the event judge's (:mod:`conesim.events`: a wheel beyond a boundary's cone
 line is off course).
