@@ -373,6 +373,9 @@ class RunResult:
         }
         if loop.event is not None:
             m.update(loop.event.metrics(doo=int(ref.hit.sum())))
+            # an event's verdict is the event's (every cone passed on its planned side,
+            # the slalom's, means nothing on a track)
+            m["success"] = m["event_success"]
             m.update(
                 map_class_figures(
                     ref.map_truth_index, a.cone_map.cone_class_names, [c.kind for c in w.cones]

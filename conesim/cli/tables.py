@@ -77,11 +77,27 @@ def run_table(m: dict[str, Any]) -> Table:
         ("wall time (s)", fmt(m.get("wall_time_s"), 1)),
         ("real-time factor (sim s / wall s)", _real_time(m["real_time_factor"])),
     ]
+    if "event" in m:
+        rows[1:1] = _event_rows(m)
     for k, v in m["timing_ms"].items():
         rows.append((f"  {k} (ms/call)", fmt(v, 3)))
     for k, v in rows:
         t.add_row(k, v)
     return t
+
+
+def _event_rows(m: dict[str, Any]) -> list[tuple[str, str]]:
+    """A Formula Student event's rows: laps, lap times, DOO, OC, the penalised time."""
+    laps = m["lap_times_s"]
+    best = f"{min(laps):.2f} / {max(laps):.2f}" if laps else "-"
+    return [
+        (f"{m['event']} laps", f"{m['laps_completed']} / {m['laps_required']}"),
+        ("lap time best / worst (s)", best),
+        ("DOO / OC", f"{m['doo']} / {m['oc']}"),
+        ("penalised time (s)", fmt(m["penalised_time_s"], 2)),
+        ("mean speed (m/s)", fmt(m["mean_speed_mps"], 2)),
+        ("mapped cones of the wrong class", str(m["map_class_errors"])),
+    ]
 
 
 def _real_time(factor: float | None) -> str:
@@ -109,6 +125,12 @@ def sweep_table(s: dict[str, Any]) -> Table:
     ):
         q = s[key]
         t.add_row(f"{name} p5 / p50 / p95 (m)", " / ".join(fmt(q[k]) for k in ("p5", "p50", "p95")))
+    if "doo_total" in s:  # a Formula Student event
+        t.add_row("laps completed (fewest)", str(s["laps_completed_min"]))
+        t.add_row("DOO / OC (all runs)", f"{s['doo_total']} / {s['oc_total']}")
+        t.add_row("penalised time mean (s)", fmt(s["penalised_time_s_mean"], 2))
+        t.add_row("mean speed (slowest run, m/s)", fmt(s["mean_speed_mps_min"], 2))
+        t.add_row("real-time factor (mean)", fmt(s["real_time_factor_mean"], 2))
     return t
 
 

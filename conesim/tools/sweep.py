@@ -102,8 +102,8 @@ def run_one(
     err = np.hypot(*(result.est_traj[:, :2] - result.true_traj[:, :2]).T)
     dyaw = wrap_angle(result.est_traj[:, 2] - result.true_traj[:, 2])
     rec: dict[str, Any] = {k: m[k] for k in RUN_FIELDS if k in m}
-    if "event_success" in m:  # an FS event: its own verdict, and its figures
-        rec.update({k: m[k] for k in EVENT_FIELDS}, success=bool(m["event_success"]))
+    if "event_success" in m:  # an FS event (its verdict is results.json's success)
+        rec.update({k: m[k] for k in EVENT_FIELDS})
     rec.update(
         seed=int(seed),
         final_position_error_m=float(err[-1]) if len(err) else 0.0,
