@@ -50,6 +50,25 @@ def predict(net: ConeNet, meta: CnnMeta, crops: np.ndarray, chunk: int = 1024) -
     return np.concatenate(out) if out else np.zeros(0)
 
 
+def fit(net, opt, loss_fn, x_all, y_all, draw_batch, gen, cfg: TrainConfig, progress=None):
+    """The thesis' recipe, shared by the binary and the colour CNN: ``cfg.iterations``
+    Adam steps on batches ``draw_batch()`` picks, each crop mirrored with probability 1/2
+    (``cfg.flip``), the loss plus ``cfg.l1`` times the L1 penalty."""
+    net.train()
+    for it in range(cfg.iterations):
+        idx = draw_batch()
+        xb = x_all[idx]
+        if cfg.flip:
+            flip = torch.rand(cfg.batch, generator=gen) < 0.5
+            xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)
+        loss = loss_fn(net(xb), y_all[idx]) + cfg.l1 * net.l1_penalty()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if progress is not None and (it + 1) % 50 == 0:
+            progress(it + 1, loss.item())
+
+
 def train(
     data_dir: Path, seed: int = 0, config: TrainConfig | None = None, progress=None
 ) -> tuple[ConeNet, CnnMeta]:
@@ -67,21 +86,18 @@ def train(
     net = ConeNet(meta.input_px, meta.channels)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     gen = torch.Generator().manual_seed(seed)
-    loss_fn = torch.nn.BCEWithLogitsLoss()
     t0 = time.perf_counter()
-    net.train()
-    for it in range(cfg.iterations):
-        idx = torch.randint(0, len(y_all), (cfg.batch,), generator=gen)
-        xb = x_all[idx]
-        if cfg.flip:
-            flip = torch.rand(cfg.batch, generator=gen) < 0.5
-            xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)
-        loss = loss_fn(net(xb), y_all[idx]) + cfg.l1 * net.l1_penalty()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        if progress is not None and (it + 1) % 50 == 0:
-            progress(it + 1, loss.item())
+    fit(
+        net,
+        opt,
+        torch.nn.BCEWithLogitsLoss(),
+        x_all,
+        y_all,
+        lambda: torch.randint(0, len(y_all), (cfg.batch,), generator=gen),
+        gen,
+        cfg,
+        progress,
+    )
     train_s = time.perf_counter() - t0
     p_va = predict(net, meta, va["crops"])
     thr = operating_threshold(p_va, va["labels"], cfg.fpr_max)

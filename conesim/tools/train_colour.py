@@ -25,7 +25,7 @@ import torch
 
 from conesim.stack.perception.cnn import CnnMeta, ConeNet, to_input
 from conesim.tools.dataset import load_split
-from conesim.tools.train import TrainConfig, lab_stats
+from conesim.tools.train import TrainConfig, fit, lab_stats
 
 #: the network's classes, index 0 the background; the cone classes are the track tags
 FS_CLASSES = ("background", "blue", "yellow", "orange", "big_orange")
@@ -129,21 +129,18 @@ def train_colour(
     net = ConeNet(meta.input_px, meta.channels, len(FS_CLASSES))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     gen = torch.Generator().manual_seed(seed)
-    loss_fn = torch.nn.CrossEntropyLoss()
     t0 = time.perf_counter()
-    net.train()
-    for it in range(cfg.iterations):
-        idx = torch.multinomial(weights, cfg.batch, replacement=True, generator=gen)
-        xb = x_all[idx]
-        if cfg.flip:
-            flip = torch.rand(cfg.batch, generator=gen) < 0.5
-            xb = torch.where(flip[:, None, None, None], xb.flip(3), xb)
-        loss = loss_fn(net(xb), y_all[idx]) + cfg.l1 * net.l1_penalty()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        if progress is not None and (it + 1) % 50 == 0:
-            progress(it + 1, loss.item())
+    fit(
+        net,
+        opt,
+        torch.nn.CrossEntropyLoss(),
+        x_all,
+        y_all,
+        lambda: torch.multinomial(weights, cfg.batch, replacement=True, generator=gen),
+        gen,
+        cfg,
+        progress,
+    )
     train_s = time.perf_counter() - t0
     metrics: dict[str, Any] = {}
     for name in ("train", "validation", "test"):
