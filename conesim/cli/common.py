@@ -82,15 +82,41 @@ class Terminated(KeyboardInterrupt):
     sweep ends the same way (partial results written, children stopped)."""
 
 
-def _raise_terminated(signum: int, frame: Any) -> None:
-    raise Terminated()
+#: the signal that arrived and has not yet ended the run (see :func:`raise_pending_signal`)
+_pending: KeyboardInterrupt | None = None
+
+
+def _on_signal(signum: int, frame: Any) -> None:
+    import signal
+
+    global _pending
+    _pending = Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    raise _pending
 
 
 def install_signal_handlers() -> None:
-    """SIGTERM raises :class:`Terminated` (SIGINT already raises KeyboardInterrupt)."""
+    """SIGTERM raises :class:`Terminated`, SIGINT KeyboardInterrupt, and both are kept
+    until :func:`raise_pending_signal` or :func:`clear_pending_signal`: an exception a
+    handler raises inside a ``__del__`` or a weakref callback is swallowed by Python,
+    and the run would go on to its end."""
     import signal
 
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+
+
+def raise_pending_signal() -> None:
+    """Raises the signal that arrived if Python swallowed it (call once a period)."""
+    global _pending
+    if _pending is not None:
+        e, _pending = _pending, None
+        raise e
+
+
+def clear_pending_signal() -> None:
+    """The signal has ended what it had to end."""
+    global _pending
+    _pending = None
 
 
 def interrupt_exit_code(e: BaseException) -> int:

@@ -14,12 +14,14 @@ from conesim.cli.common import (
     EXIT_OK,
     UserError,
     add_override_args,
+    clear_pending_signal,
     duration_arg,
     float_in,
     int_in,
     interrupt_exit_code,
     load,
     prepare_out,
+    raise_pending_signal,
     seed_arg,
 )
 from conesim.cli.tables import run_table, wrote_line
@@ -110,8 +112,14 @@ def _run(args: argparse.Namespace, scenario, path, out: Path, console, viz: dict
     ) as bar:
         task = bar.add_task("run", total=duration)
         try:
-            result = loop.run(duration, progress=lambda t, _d: bar.update(task, completed=t))
+
+            def progress(t_s: float, _duration_s: float) -> None:
+                raise_pending_signal()
+                bar.update(task, completed=t_s)
+
+            result = loop.run(duration, progress=progress)
         except KeyboardInterrupt as e:  # SIGINT or SIGTERM: keep what the run has so far
+            clear_pending_signal()
             interrupted = e
             result = loop.result()
     m = result.metrics
