@@ -20,12 +20,12 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from env import pursuit_action  # noqa: E402  (benchmarks/ is not a package)
+from revisions import UnknownRevision, checkouts, repo_root  # noqa: E402
 
 _CHILD = """
 import math, os, sys, time
@@ -55,13 +55,6 @@ print(steps / wall_s)
 """
 
 
-def _git(root: Path, *args: str) -> str:
-    out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
-    if out.returncode != 0:
-        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "git failed")
-    return out.stdout.strip()
-
-
 def _rate(root: Path, args: argparse.Namespace) -> float:
     code = _CHILD.format(
         core=args.core,
@@ -87,28 +80,18 @@ def main() -> int:
     ap.add_argument("--scenario", default="slalom_10")
     ap.add_argument("--core", type=int, default=1, help="CPU core to pin to (-1: no pinning)")
     args = ap.parse_args()
-    root = Path(_git(HERE, "rev-parse", "--show-toplevel"))
-    codes: list[tuple[str, Path]] = [("this checkout", root)]
-    made: list[Path] = []
+    root = repo_root(HERE)
     try:
-        for rev in args.revs:
-            try:
-                sha = _git(root, "rev-parse", "--verify", "--short", f"{rev}^{{commit}}")
-            except RuntimeError:
-                print(f"env_ab.py: unknown git revision {rev!r}", file=sys.stderr)
-                return 2
-            tree = Path(tempfile.mkdtemp(prefix=f"conesim-{sha}-"))
-            _git(root, "worktree", "add", "--detach", str(tree), sha)
-            made.append(tree)
-            codes.append((sha, tree))
-        rates: dict[str, list[float]] = {label: [] for label, _ in codes}
-        for r in range(args.rounds):
-            for label, tree in codes:
-                rates[label].append(_rate(tree, args))
-                print(f"round {r + 1}: {label} {rates[label][-1]:.0f} steps/s", flush=True)
-    finally:
-        for tree in made:
-            _git(root, "worktree", "remove", "--force", str(tree))
+        with checkouts(root, args.revs) as trees:
+            codes: list[tuple[str, Path]] = [("this checkout", root), *trees]
+            rates: dict[str, list[float]] = {label: [] for label, _ in codes}
+            for r in range(args.rounds):
+                for label, tree in codes:
+                    rates[label].append(_rate(tree, args))
+                    print(f"round {r + 1}: {label} {rates[label][-1]:.0f} steps/s", flush=True)
+    except UnknownRevision as e:
+        print(f"env_ab.py: unknown git revision {str(e)!r}", file=sys.stderr)
+        return 2
     from rich.console import Console
     from rich.table import Table
 

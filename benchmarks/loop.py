@@ -29,13 +29,15 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from revisions import UnknownRevision, checkouts, repo_root  # noqa: E402  (not a package)
+
 REPEATS = 9
 
 
@@ -70,13 +72,6 @@ assert conesim.__file__.startswith({root!r}), conesim.__file__
 {source}
 print(json.dumps(measure_run({scenario!r}, {duration!r}, {overrides!r})))
 """
-
-
-def _git(root: Path, *args: str) -> str:
-    out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
-    if out.returncode != 0:
-        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "git failed")
-    return out.stdout.strip()
 
 
 def _child(root: Path, scenario: str, duration: float, overrides: dict) -> dict:
@@ -213,34 +208,28 @@ def main() -> int:
     ap.add_argument("--no-loop", action="store_true", help="only the LiDAR rows")
     ap.add_argument("--json", type=Path, default=None, help="write the numbers here")
     args = ap.parse_args()
-    root = Path(_git(HERE, "rev-parse", "--show-toplevel"))
-    codes: list[tuple[str, Path, dict]] = [
-        ("this checkout", root, {"lidar_backend": args.lidar_backend})
-    ]
-    made: list[Path] = []
+    root = repo_root(HERE)
     results: dict[str, dict[str, list[dict]]] = {}
     try:
-        for rev in args.compare:
-            try:
-                sha = _git(root, "rev-parse", "--verify", "--short", f"{rev}^{{commit}}")
-            except RuntimeError:
-                print(f"loop.py: unknown git revision {rev!r}", file=sys.stderr)
-                return 2
-            tree = Path(tempfile.mkdtemp(prefix=f"conesim-{sha}-"))
-            _git(root, "worktree", "add", "--detach", str(tree), sha)
-            made.append(tree)
-            codes.append((sha, tree, {}))
-        if not args.no_loop:
-            results = {c: {s: [] for s in args.scenarios} for c, _, _ in codes}
-            for r in range(args.rounds):
-                for scenario in args.scenarios:
-                    for label, tree, over in codes:
-                        out = _child(tree, scenario, args.duration, over)
-                        results[label][scenario].append(out)
-                        print(f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}", flush=True)
-    finally:
-        for tree in made:
-            _git(root, "worktree", "remove", "--force", str(tree))
+        with checkouts(root, args.compare) as trees:
+            codes: list[tuple[str, Path, dict]] = [
+                ("this checkout", root, {"lidar_backend": args.lidar_backend}),
+                *((sha, tree, {}) for sha, tree in trees),
+            ]
+            if not args.no_loop:
+                results = {c: {s: [] for s in args.scenarios} for c, _, _ in codes}
+                for r in range(args.rounds):
+                    for scenario in args.scenarios:
+                        for label, tree, over in codes:
+                            out = _child(tree, scenario, args.duration, over)
+                            results[label][scenario].append(out)
+                            print(
+                                f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}",
+                                flush=True,
+                            )
+    except UnknownRevision as e:
+        print(f"loop.py: unknown git revision {str(e)!r}", file=sys.stderr)
+        return 2
     lidar = {s: lidar_rows(s) for s in ("busy_street", "slalom_10")}
     if args.no_loop:
         args.scenarios = []

@@ -1,0 +1,53 @@
+"""Earlier revisions of this repository, checked out side by side for A/B benchmarks.
+
+Used by ``env_ab.py`` and ``loop.py``: each REV goes into a temporary detached git
+worktree, removed again when the block ends (also on an error).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import tempfile
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+
+
+class UnknownRevision(ValueError):
+    """A REV that git cannot resolve to a commit."""
+
+
+def git(root: Path, *args: str) -> str:
+    """``git -C root args...``'s stdout; RuntimeError with git's last line on failure."""
+    out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr else "git failed")
+    return out.stdout.strip()
+
+
+def repo_root(here: Path) -> Path:
+    """The top of the git checkout that holds ``here``."""
+    return Path(git(here, "rev-parse", "--show-toplevel"))
+
+
+@contextmanager
+def checkouts(root: Path, revs: Sequence[str]) -> Iterator[list[tuple[str, Path]]]:
+    """``[(short sha, worktree)]`` for each of ``revs``, removed when the block ends.
+
+    Raises:
+        UnknownRevision: naming the first REV git cannot resolve (nothing is left behind).
+    """
+    made: list[tuple[str, Path]] = []
+    try:
+        for rev in revs:
+            try:
+                sha = git(root, "rev-parse", "--verify", "--short", f"{rev}^{{commit}}")
+            except RuntimeError:
+                raise UnknownRevision(rev) from None
+            tree = Path(tempfile.mkdtemp(prefix=f"conesim-{sha}-"))
+            git(root, "worktree", "add", "--detach", str(tree), sha)
+            made.append((sha, tree))
+        yield made
+    finally:
+        for _, tree in made:
+            git(root, "worktree", "remove", "--force", str(tree))
