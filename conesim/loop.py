@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from conesim.course import TrackCourse
-from conesim.events import EventJudge, map_class_figures
+from conesim.events import EventJudge
 from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, VehicleCommand, WheelOdometry
 from conesim.referee import PeriodNews, Referee
 from conesim.rng import component_rng
@@ -77,8 +77,8 @@ class _ConeEvents:
         if self._remove_at is not None and t >= self._remove_at:
             self._remove_at = None
             if self._remove_index is not None:
-                self._move(self._remove_index, *_PARKED_XY_M)
                 self.removed = self._remove_index
+                self._move(self._remove_index, *_PARKED_XY_M)
                 self.record["cone_removed"] = self._remove_index
         if self._add_at is not None and t >= self._add_at and self._added is not None:
             self._add_at = None
@@ -100,8 +100,7 @@ class _ConeEvents:
         d.qpos[qadr : qadr + 2] = (x_m, y_m)
         d.qvel[vadr : vadr + 6] = 0.0
         mujoco.mj_forward(m, d)
-        ref = self.loop.referee
-        ref.initial_cones_xyz_m[i] = d.xpos[body]
+        self.loop.referee.place_cone(i, removed=i == self.removed)
 
 
 #: what :meth:`ClosedLoop.control_step` accepts: nothing (the stack's controller), a
@@ -201,11 +200,11 @@ class ClosedLoop:
             self.tick_hooks.append(self._lidar_tick)
         if self._estimation_sensors_on_ticks:
             self.tick_hooks.extend(s.on_tick for s in self.estimation_sensors)
-        self.referee = Referee(self.world)
-        #: the Formula Student event's judge (a track course with ``drive``), else None
-        self.event = make_event_judge(scenario, self.world)
+        self.referee = Referee(self.world, make_event_judge(scenario, self.world))
         #: what the referee saw in the last control period
         self.news = PeriodNews()
+        #: why the watchdog ended the run (``None``: it did not); ``results.json`` "aborted"
+        self.aborted: str | None = None
         self.observers = list(observers)
         self.tick = 0
         self.sim_timing = Timing()
@@ -350,9 +349,6 @@ class ClosedLoop:
         t1 = time.perf_counter()
         self._advance_physics()
         self.news = self.referee.judge(self.autonomy.path)
-        if self.event is not None:
-            true = self.world.vehicle_pose()
-            self.event.judge(true.t_s, true.x_m, true.y_m, true.yaw_rad)
         self.sim_timing.add("physics", time.perf_counter() - t1)
         if self._course_complete(pose, speed, auto):
             self.done = True
@@ -388,7 +384,8 @@ class ClosedLoop:
     def _course_complete(self, pose, speed: float, auto: VehicleCommand) -> bool:
         """The path has been driven to its end and the car has stopped (and an event's
         laps are all driven)."""
-        if self.event is not None and not self.event.complete:
+        event = self.referee.event
+        if event is not None and not event.complete:
             return False
         xy = self.autonomy.path.xy_map_m
         if len(self.autonomy.cone_map) == 0 or len(xy) < 2:
@@ -429,9 +426,6 @@ class ClosedLoop:
         finally:
             self.close()
         return self.result()
-
-    #: why the watchdog ended the run (``None``: it did not); ``results.json`` "aborted"
-    aborted: str | None = None
 
     def health(self, time_before_s: float) -> str | None:
         """The watchdog, after a control period that started at ``time_before_s``: a
@@ -502,28 +496,8 @@ class RunResult:
         }
         if loop.faults is not None:
             m["faults"] = {**loop.faults.counts, **loop._cone_events.record}
-            removed = loop._cone_events.removed
-            if removed is not None:  # a cone taken off the course cannot be passed
-                ok = [
-                    sp != 0 and sp == pl and not h
-                    for i, (sp, pl, h) in enumerate(
-                        zip(m["side_passed"], m["side_planned"], m["hit"], strict=True)
-                    )
-                    if i != removed
-                ]
-                m["success"] = bool(ok) and all(ok)
         if loop.aborted is not None:
             m["aborted"] = loop.aborted
-        if loop.event is not None:
-            m.update(loop.event.metrics(doo=int(ref.hit.sum())))
-            # an event's verdict is the event's (every cone passed on its planned side,
-            # the slalom's, means nothing on a track)
-            m["success"] = m["event_success"]
-            m.update(
-                map_class_figures(
-                    ref.map_truth_index, a.cone_map.cone_class_names, [c.kind for c in w.cones]
-                )
-            )
         return cls(
             metrics=m,
             true_traj=traj,

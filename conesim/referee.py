@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from conesim import metrics
+from conesim.events import EventJudge, map_class_figures
 from conesim.msgs import ConeDetection, Path2D, Pose2D
 from conesim.stack.mapping.cone_map import ConeMap
 from sim.world import World, cone_radius_m
@@ -53,8 +54,10 @@ class Referee:
             moved, tilted or been touched in between: contact wakes a cone).
     """
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, event: EventJudge | None = None) -> None:
         self.world = world
+        #: the Formula Student event's judge (laps, DOO, OC), or None
+        self.event = event
         m = world.model
         self.initial_cones_xyz_m = world.cone_positions_xyz_m()
         n = len(self.initial_cones_xyz_m)
@@ -64,6 +67,8 @@ class Referee:
         self.side_passed = np.zeros(n, dtype=np.int8)
         self.side_planned = np.zeros(n, dtype=np.int8)
         self.wrong_side = np.zeros(n, dtype=bool)
+        #: cones taken off the course mid-run (``[faults]``): they need not be passed
+        self.removed = np.zeros(n, dtype=bool)
         self.map_truth_index: list[int] = []
         self.cones_settled = False
         self._cones_awake_before = True
@@ -91,11 +96,21 @@ class Referee:
             int(i) for i in metrics.truth_index_of(xy, truth, MAP_LABEL_RADIUS_M)
         )
 
+    def place_cone(self, i: int, removed: bool = False) -> None:
+        """Cone ``i`` was moved on purpose (a fault, not the car): where it stands now is
+        its start; ``removed``: it left the course and need not be passed."""
+        self.initial_cones_xyz_m[i] = self.world.data.xpos[self.world.cone_body_ids[i]]
+        self.removed[i] |= removed
+
     def judge(self, path: Path2D) -> PeriodNews:
         """The cones newly hit and passed since the last call (call once after every
-        control period's physics); ``path`` is the stack's plan now."""
+        control period's physics); ``path`` is the stack's plan now. An event's judge
+        sees the same true pose."""
+        true = self.world.vehicle_pose()
         hits = self._watch_cones()
-        passes, wrong = self._watch_passes(path)
+        passes, wrong = self._watch_passes(path, true)
+        if self.event is not None:
+            self.event.judge(true.t_s, true.x_m, true.y_m, true.yaw_rad)
         return PeriodNews(hits=hits, passes=passes, wrong_side=wrong)
 
     def _watch_cones(self) -> int:
@@ -128,10 +143,9 @@ class Referee:
         c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
         return (self.initial_cones_xyz_m[:, :2] - (pose.x_m, pose.y_m)) @ (c, s) - self.x_ref_m
 
-    def _watch_passes(self, path: Path2D) -> tuple[int, int]:
+    def _watch_passes(self, path: Path2D, true: Pose2D) -> tuple[int, int]:
         """Cones whose x in ``base`` (from the middle of the car) went from > 0 to <= 0
         within 6 m sideways, first time only (as :func:`conesim.metrics.sides_passed`)."""
-        true = self.world.vehicle_pose()
         x = self._cones_x_base(true)
         crossing = (self._cone_x_prev_m > 0) & (x <= 0) & (self.side_passed == 0)
         self._cone_x_prev_m = x
@@ -181,10 +195,10 @@ class Referee:
         map_xy = cone_map.cones_xy_map_m
         map_err = np.linalg.norm(map_xy[first] - true_xy[truth_index[first]], axis=1)
         passed = self.side_passed
-        ok_cone = (passed != 0) & (passed == planned) & ~self.hit
+        ok_cone = ((passed != 0) & (passed == planned) & ~self.hit)[~self.removed]
         lat = metrics.distance_to_polyline(est_traj[:, :2], path.xy_map_m)
-        return {
-            "success": bool(len(true_xy) > 0 and ok_cone.all()),
+        m = {
+            "success": bool(len(ok_cone) > 0 and ok_cone.all()),
             "cones_total": int(len(true_xy)),
             "cones_hit": int(self.hit.sum()),
             "cones_passed": int((passed != 0).sum()),
@@ -204,3 +218,11 @@ class Referee:
             "lateral_error_max_m": float(np.nanmax(lat)) if len(lat) else None,
             "distance_m": metrics.path_length_m(true_traj),
         }
+        if self.event is not None:
+            m.update(self.event.metrics(doo=int(self.hit.sum())))
+            # an event's verdict is the event's (every cone passed on its planned side,
+            # the slalom's, means nothing on a track)
+            m["success"] = m["event_success"]
+            kinds = [c.kind for c in w.cones]
+            m.update(map_class_figures(self.map_truth_index, cone_map.cone_class_names, kinds))
+        return m

@@ -107,7 +107,7 @@ class TrackdriveEnv(SlalomEnv):
 
     def _start(self, loop_seed: int) -> None:
         super()._start(loop_seed)
-        if self._ep.loop.event is None:
+        if self._ep.loop.referee.event is None:
             raise ValueError(f"{self.scenario.name}: not an FS event (course.drive)")
         self._oc_seen = 0
 
@@ -115,7 +115,7 @@ class TrackdriveEnv(SlalomEnv):
         self, ep: _Episode, cmd: VehicleCommand, geo: _Geometry
     ) -> tuple[dict[str, float], str]:
         terms, reason = super()._reward_and_end(ep, cmd, geo)
-        oc = ep.loop.event.state.oc
+        oc = ep.loop.referee.event.state.oc
         new_oc, self._oc_seen = oc - self._oc_seen, oc
         terms["off_course"] = -getattr(self.weights, "off_course", 0.0) * new_oc
         if reason == "course_complete" and not ep.loop.done:
