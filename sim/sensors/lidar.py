@@ -86,6 +86,14 @@ class LidarConfig(BaseModel):
         "the same scans (float64 hits, ties broken as mj_multiRay does)",
     )
 
+    threads: int = Field(
+        2,
+        ge=1,
+        le=64,
+        description="threads the embree backend splits a scan's cast across (the same "
+        "scans for any number)",
+    )
+
     @model_validator(mode="after")
     def _ranges(self) -> LidarConfig:
         if self.range_min_m >= self.range_max_m:
@@ -228,7 +236,9 @@ class Vlp16:
         if config.backend == "embree":
             from sim.sensors.lidar_embree import EmbreeCaster
 
-            self._caster = EmbreeCaster(m, world.data, WORLD_GEOMGROUP, chassis)
+            self._caster = EmbreeCaster(
+                m, world.data, WORLD_GEOMGROUP, chassis, threads=config.threads
+            )
             self._origin = np.zeros((self.n_rays, 3))
             self._rots: list[tuple[int, int, np.ndarray, np.ndarray]] = []
             self._cos = np.zeros(self.n_rays)  # |cos| of the incidence at each hit

@@ -1,10 +1,12 @@
 """An Embree BVH ray caster that returns what ``mujoco.mj_multiRay`` returns.
 
-Embree 4 (through ``embreex``) finds the first triangle a ray hits in a bounding volume
-hierarchy in ~0.1 us a ray, where ``mj_multiRay`` tests every geom whose angular extent
-the ray crosses (~0.5 us a ray on ``busy_street``). Embree works in float32; every hit is
-therefore recomputed in float64 with MuJoCo's own formulas (``engine_ray.c``), so the
-distances and normals are ``mj_multiRay``'s to rounding, not to float32's ~1e-5 m:
+Embree 4 (the library ``embreex`` ships, called from one compiled per-ray loop,
+:mod:`sim.sensors.lidar_kernel`, scenes built by :mod:`sim.sensors.embree_rt`) finds the
+first triangle a ray hits in a bounding volume hierarchy in ~0.1 us a ray, where
+``mj_multiRay`` tests every geom whose angular extent the ray crosses (~0.5 us a ray on
+``busy_street``). Embree works in float32; every hit is therefore recomputed in float64
+with MuJoCo's own formulas (``engine_ray.c``), so the distances and normals are
+``mj_multiRay``'s to rounding, not to float32's ~1e-5 m:
 
 - *flat* geoms (boxes, planes, meshes) are triangulated exactly (a box: 12 triangles; a
   plane: its rendered rectangle, front face only, as ``ray_plane``; a mesh: MuJoCo's own
@@ -31,15 +33,17 @@ than 32 curved geoms' proxies stops looking at the 33rd.
 
 from __future__ import annotations
 
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from embreex import mesh_construction, rtcore_scene
 
-from sim.sensors.ray_primitives import MINVAL as _MINVAL
-from sim.sensors.ray_primitives import ray_box, ray_curved
-from sim.sensors.rows import put_rows, take_rows
+from sim.sensors import lidar_kernel
+from sim.sensors.embree_rt import TriangleScene
+from sim.sensors.lidar_kernel import MINVAL as _MINVAL
+from sim.sensors.rows import take_rows
 
 _G = mujoco.mjtGeom
 FLAT_TYPES = (int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH))
@@ -56,6 +60,20 @@ _MAX_PROXY_STEPS = 32
 _TOP_PAD_M = 1e-2  # a ray rising from this far above a set's top misses it
 #: ticks the moving geoms must stand still before their BVH is rebuilt at the new pose
 _REST_TICKS = 2
+_SPLIT_MIN_RAYS = 4096  # fewer rays than twice this are cast in the calling thread
+
+_pool_lock = threading.Lock()
+_pools: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """A process-wide pool of ``workers`` threads for the casts (the kernel holds no
+    GIL); shared by every caster, so many worlds do not mean many threads."""
+    with _pool_lock:
+        if workers not in _pools:
+            _pools[workers] = ThreadPoolExecutor(workers, thread_name_prefix="conesim-lidar")
+        return _pools[workers]
+
 
 # Box corners (-1/+1 per axis) and its 12 triangles.
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
@@ -147,25 +165,8 @@ def proxy_half_sizes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
     return half * (1.0 + _PROXY_PAD) + _PROXY_PAD
 
 
-def _scene(tris: np.ndarray) -> rtcore_scene.EmbreeScene | None:
-    if len(tris) == 0:
-        return None
-    scene = rtcore_scene.EmbreeScene()
-    mesh_construction.TriangleMesh(scene, np.ascontiguousarray(tris, dtype=np.float32))
-    return scene
-
-
-def _first_hit(
-    scene: rtcore_scene.EmbreeScene, o: np.ndarray, d: np.ndarray, tfar: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """(prim id or -1, float32 distance) of the first triangle along each ray."""
-    out = scene.run(
-        np.ascontiguousarray(o, dtype=np.float32),
-        np.ascontiguousarray(d, dtype=np.float32),
-        dists=np.ascontiguousarray(tfar, dtype=np.float32),
-        output=1,
-    )
-    return out["primID"], out["tfar"]
+def _scene(tris: np.ndarray) -> TriangleScene | None:
+    return TriangleScene(tris) if len(tris) else None
 
 
 def coplanar_partners(
@@ -212,14 +213,16 @@ class _GeomSet:
     tri_n: np.ndarray  # (T, 3) unit normal
     tri_c: np.ndarray  # (T,) plane offset n . v
     tri_tie: np.ndarray  # (T,) bool: a box face another box shares (ties by geom id)
-    flat: rtcore_scene.EmbreeScene | None
+    flat: TriangleScene | None
     curved: np.ndarray  # (C,) curved geom ids
     curved_pose: tuple[np.ndarray, np.ndarray]  # (C, 3), (C, 9) at build time
-    proxy: rtcore_scene.EmbreeScene | None
+    proxy: TriangleScene | None
     xpos: np.ndarray  # (ngeom, 3) geom poses at build time
     xmat: np.ndarray  # (ngeom, 9)
     partners: np.ndarray  # (T, K) boxes sharing a triangle's face plane, -1 padded
     top_z: float  # above every triangle and proxy (m)
+    geom_size: np.ndarray  # (ngeom, 3) the model's
+    curved_type: np.ndarray  # (C,) their geom types
 
     @classmethod
     def build(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> _GeomSet:
@@ -258,152 +261,49 @@ class _GeomSet:
                 max(tris[..., 2].max(initial=-np.inf), proxies[..., 2].max(initial=-np.inf))
             )
             + _TOP_PAD_M,
+            geom_size=np.ascontiguousarray(model.geom_size),
+            curved_type=np.ascontiguousarray(model.geom_type[curved], np.int64),
         )
 
     def cast(
         self,
-        model: mujoco.MjModel,
         o: np.ndarray,
         d: np.ndarray,
         dist: np.ndarray,
         geom: np.ndarray,
-        normal: np.ndarray | None,
-        o32: np.ndarray | None = None,
-        d32: np.ndarray | None = None,
-        cos: np.ndarray | None = None,
+        cos: np.ndarray,
+        normal: np.ndarray,
+        a: int = 0,
+        b: int | None = None,
+        skip_above: bool = False,
+        threads: int = 1,
     ) -> None:
-        """Updates the nearest hits (``dist`` -1 for none yet, ``geom``, ``normal``) of
-        rays from origins ``o`` (n, 3) along unit ``d`` (n, 3) with this set's geoms
-        (``o32``, ``d32``: the same as float32, if the caller has them; ``cos``: (n,)
-        ``|normal . d|`` of the hits, filled if given; ``normal`` only if not None)."""
-        if o32 is None or d32 is None:
-            o32, d32 = o.astype(np.float32), d.astype(np.float32)
-        if self.flat is not None:
-            self._cast_flat(model, o, d, dist, geom, normal, o32, d32, cos)
-        if self.proxy is not None:
-            self._cast_curved(model, o, d, dist, geom, normal, o32, d32, cos)
-
-    def _cast_flat(self, model, o, d, dist, geom, normal, o32, d32, cos) -> None:
-        tfar = np.where(dist >= 0, dist + 1e-3, 1e30).astype(np.float32)
-        prim = self.flat.run(o32, d32, dists=tfar)  # the hit triangle only
-        i = np.flatnonzero(prim >= 0)
-        if not len(i):
+        """Updates the nearest hits of rays ``a:b`` (``dist`` -1 for none yet, ``geom``,
+        ``cos`` = ``|normal . d|``, ``normal`` (n, 3)) from origins ``o`` (n, 3) along unit
+        ``d`` (n, 3) with this set's geoms (:func:`sim.sensors.lidar_kernel.cast_rays`);
+        ``skip_above``: rays rising from above the set's top are not cast (they miss it);
+        ``threads``: split the rays into this many contiguous parts cast at once (each ray
+        on its own: the same numbers however they are split)."""
+        b = len(o) if b is None else b
+        if b <= a or (self.flat is None and self.proxy is None):
             return
-        p = prim[i]
-        oi, di = take_rows(o, i), take_rows(d, i)
-        n = take_rows(self.tri_n, p)
-        denom = np.einsum("ij,ij->i", di, n)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = (self.tri_c[p] - np.einsum("ij,ij->i", oi, n)) / denom
-        c = np.abs(denom)  # |cos| of the incidence: n . d is d . n to the bit
-        x[c < _MINVAL] = -1.0
-        g = self.tri_geom[p]
-        front = self.tri_two_sided[p] | (denom < -_MINVAL)
-        box = np.flatnonzero(self.tri_tie[p])
-        if len(box):  # the hit box and those sharing its face's plane: nearest, lowest id
-            part = take_rows(self.partners, p[box])
-            hb, kb = np.nonzero(part >= 0)
-            rows = np.concatenate([box, box[hb]])
-            allg = np.concatenate([g[box], part[hb, kb]])
-            allx, alln = self._box(model, allg, take_rows(oi, rows), take_rows(di, rows))
-            order = np.lexsort((allg, np.where(allx >= 0, allx, np.inf), rows))
-            r = rows[order]
-            first = order[np.r_[True, r[1:] != r[:-1]]]
-            r = rows[first]
-            x[r], g[r] = allx[first], allg[first]
-            nb = take_rows(alln, first)
-            put_rows(n, r, nb)
-            c[r] = np.abs(np.einsum("ij,ij->i", nb, take_rows(di, r)))
-        dist_i = dist[i]
-        better = (x >= 0) & front & ((dist_i < 0) | (x < dist_i))
-        k = np.flatnonzero(better)
-        i = i[k]
-        dist[i], geom[i] = x[k], g[k]
-        if cos is not None:
-            cos[i] = c[k]
-        if normal is not None:
-            put_rows(normal, i, take_rows(n, k))
-
-    def _box(self, model, g, o, d):
-        return ray_box(
-            take_rows(self.xpos, g), take_rows(self.xmat, g), take_rows(model.geom_size, g), o, d
-        )
-
-    def _cast_curved(self, model, o, d, dist, geom, normal, o32, d32, cos) -> None:
-        """The curved geoms: the rays walk through the proxies they enter (one Embree
-        cast per proxy crossed) until the next starts beyond their best hit, each
-        (ray, geom) pair met is tested against the exact geom once (the pairs of the
-        first proxies at once, so that their hits end the walk early, the rest at its
-        end); the nearest hit wins, the first entered among equal distances."""
-        tfar = np.where(dist >= 0, dist + 1e-3, 1e30)
-        prim, t = _first_hit(self.proxy, o32, d32, tfar)
-        live = np.flatnonzero(prim >= 0)
-        if not len(live):
+        args = (
+            o, d, dist, geom, cos, normal, self.top_z if skip_above else np.inf,
+            0 if self.flat is None else self.flat.handle,
+            self.tri_n, self.tri_c, self.tri_geom, self.tri_two_sided, self.tri_tie,
+            self.partners, self.xpos, self.xmat, self.geom_size,
+            0 if self.proxy is None else self.proxy.handle,
+            self.curved, self.curved_type, self.curved_pose[0], self.curved_pose[1],
+        )  # fmt: skip
+        if threads < 2 or b - a < 2 * _SPLIT_MIN_RAYS:
+            lidar_kernel.cast_rays(a, b, 0, 1, *args)
             return
-        c0 = prim[live] // 12
-        x0, n0 = self._exact(model, live, c0, o, d)
-        best = dist[live]
-        best = np.where((x0 >= 0) & ((best < 0) | (x0 < best)), x0, best)
-        t0 = t[live].astype(np.float64) + _STEP_M
-        rays, cids = [live], [c0]
-        for _ in range(_MAX_PROXY_STEPS - 1):
-            go = (best < 0) | (t0 < best)
-            live, best, t0 = live[go], best[go], t0[go]
-            if not len(live):
-                break
-            ol, dl = take_rows(o, live), take_rows(d, live)
-            tfar = np.where(best >= 0, best - t0 + 1e-3, 1e30)
-            prim, t = _first_hit(self.proxy, ol + t0[:, None] * dl, dl, tfar)
-            hit = np.flatnonzero(prim >= 0)
-            live, best, t0 = live[hit], best[hit], t0[hit] + t[hit] + _STEP_M
-            rays.append(live)
-            cids.append(prim[hit] // 12)
-        ray, c = np.concatenate(rays), np.concatenate(cids)
-        # A ray leaving a proxy enters it again first: each (ray, geom) once, first entry.
-        _, first = np.unique(ray * len(self.curved) + c, return_index=True)
-        more = first[first >= len(c0)]  # the pairs met after the first proxies
-        first = np.arange(len(c0))
-        x, n = x0, n0
-        if len(more):
-            x1, n1 = self._exact(model, ray[more], c[more], o, d)
-            first = np.concatenate([first, more])
-            x, n = np.concatenate([x0, x1]), np.concatenate([n0, n1])
-        ray, c = ray[first], c[first]
-        ok = np.flatnonzero(x >= 0)
-        ray, x, g, n, first = ray[ok], x[ok], self.curved[c[ok]], take_rows(n, ok), first[ok]
-        order = np.lexsort((first, x, ray))  # per ray: nearest, then first entered
-        rs = ray[order]
-        k = order[np.r_[True, rs[1:] != rs[:-1]]]
-        r, x, g = ray[k], x[k], g[k]
-        better = (dist[r] < 0) | (x < dist[r])
-        k, r = k[better], r[better]
-        dist[r], geom[r] = x[better], g[better]
-        nk = take_rows(n, k)
-        if cos is not None:
-            cos[r] = np.abs(np.einsum("ij,ij->i", nk, take_rows(d, r)))
-        if normal is not None:
-            put_rows(normal, r, nk)
-
-    def _exact(self, model, ray, c, o, d):
-        """Distances and normals of rays ``ray`` against curved geoms ``c`` (indices
-        into :attr:`curved`), pair by pair."""
-        pos, mat = self.curved_pose
-        g = self.curved[c]
-        return ray_curved(
-            model.geom_type[g],
-            take_rows(pos, c),
-            take_rows(mat, c),
-            take_rows(model.geom_size, g),
-            take_rows(o, ray),
-            take_rows(d, ray),
-        )
-
-
-def _outputs(bufs: tuple[np.ndarray, ...], a: int, b: int):
-    """(normal, cos) outputs of scan rays ``a:b``: cos if the buffers have it, else normal."""
-    if len(bufs) > 5:
-        return None, bufs[5][a:b]
-    return bufs[4][a:b], None
+        pool = _pool(threads - 1)
+        futures = [pool.submit(lidar_kernel.cast_rays, a, b, k, threads, *args)
+                   for k in range(1, threads)]  # fmt: skip
+        lidar_kernel.cast_rays(a, b, 0, threads, *args)  # this thread's part
+        for f in futures:
+            f.result()
 
 
 class EmbreeCaster:
@@ -413,6 +313,7 @@ class EmbreeCaster:
         model, data: the world; static geoms are taken at ``data``'s poses now.
         geomgroup: (6,) the group filter.
         bodyexclude: a body whose geoms are never hit (the ego chassis).
+        threads: threads a scan's static cast is split across (the same scans).
 
     :meth:`cast` casts at once. A scan cast slice by slice uses :meth:`record` per slice
     and :meth:`flush` at its end: the static geoms do not change, so every recorded ray
@@ -426,8 +327,10 @@ class EmbreeCaster:
         data: mujoco.MjData,
         geomgroup: np.ndarray,
         bodyexclude: int,
+        threads: int = 1,
     ) -> None:
         self._model, self._data = model, data
+        self.threads = int(threads)
         geoms = visible_geoms(model, geomgroup, bodyexclude)
         static = model.body_weldid[model.geom_bodyid[geoms]] == 0
         self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
@@ -493,26 +396,26 @@ class EmbreeCaster:
         does (-1 and 0 for no hit within ``cutoff``) for rays from ``pnt`` (3,) or
         (n, 3) along the unit directions ``vec`` (n, 3), all in the world frame."""
         n = len(vec)
-        o = np.broadcast_to(np.asarray(pnt, np.float64), (n, 3))
+        o = np.ascontiguousarray(np.broadcast_to(np.asarray(pnt, np.float64), (n, 3)))
+        vec = np.ascontiguousarray(vec, np.float64)
         dist[:] = -1.0
         geomid[:] = -1
         normal[:] = 0.0
+        cos = np.zeros(n)
         moving = self._moving_set()
         if moving is not None:
-            moving.cast(self._model, o, vec, dist, geomid, normal)
+            moving.cast(o, vec, dist, geomid, cos, normal)
         self._check_static()
-        self._static.cast(self._model, o, vec, dist, geomid, normal)
+        self._static.cast(o, vec, dist, geomid, cos, normal)
         far = dist > cutoff
         dist[far], geomid[far], normal[far] = -1.0, -1, 0.0
 
     # -- deferred, slice by slice ----------------------------------------------------
     def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs=None) -> None:
         """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
-        directions (n, 3), geomid, dist, normal (n, 3)[, cos (n,)]) were fired now (with
-        a ``cos`` buffer, the hits' ``|normal . direction|`` go there and ``normal`` is
-        only scratch); ``fill_dirs(a, b)`` is
-        called before rays ``a:b``'s origins and directions are read (the caller may
-        fill them lazily).
+        directions (n, 3), geomid, dist, normal (n, 3), cos (n,)) were fired now (``cos``:
+        the hits' ``|normal . direction|``); ``fill_dirs(a, b)`` is called before rays
+        ``a:b``'s origins and directions are read (the caller may fill them lazily).
 
         The moving geoms: while none of them moves, rays wait for :meth:`flush` and
         are cast against the moving geoms' BVH; while one moves, the slice is cast
@@ -573,32 +476,14 @@ class EmbreeCaster:
             b - a,
             1e30,
         )
-        if len(bufs) > 5:
-            bufs[5][a:b] = np.abs(np.einsum("ij,ij->i", nrm[a:b], d[a:b]))
+        bufs[5][a:b] = np.abs(np.einsum("ij,ij->i", nrm[a:b], d[a:b]))
         self.multiray_slices += 1
 
-    def _f32(self, a: int, b: int, bufs) -> tuple[np.ndarray, np.ndarray]:
-        return bufs[0][a:b].astype(np.float32), bufs[1][a:b].astype(np.float32)
-
-    def _cast_moving(self, a: int, b: int, bufs: tuple[np.ndarray, ...], o32=None, d32=None):
-        moving = self._moving
-        if moving is not None:
-            o, d, gid, dist, nrm = bufs[:5]
-            if o32 is None or d32 is None:
-                o32, d32 = self._f32(a, b, bufs)
-            nrm, cos = _outputs(bufs, a, b)
+    def _cast_moving(self, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
+        if self._moving is not None:
+            o, d, gid, dist, nrm, cos = bufs
             # Rays rising from above the cones (half the lasers) cannot hit them.
-            keep = np.flatnonzero((d[a:b, 2] < 0.0) | (o[a:b, 2] <= moving.top_z))
-            if len(keep) == b - a:
-                moving.cast(self._model, o[a:b], d[a:b], dist[a:b], gid[a:b], nrm, o32, d32, cos)
-                return
-            out = [dist[a:b], gid[a:b], nrm, cos]
-            sub = [None if x is None else x[keep] for x in out]
-            rays = [take_rows(x, keep) for x in (o[a:b], d[a:b], o32, d32)]
-            moving.cast(self._model, rays[0], rays[1], sub[0], sub[1], sub[2], *rays[2:], sub[3])
-            for x, v in zip(out, sub, strict=True):
-                if x is not None:
-                    x[keep] = v
+            self._moving.cast(o, d, dist, gid, cos, nrm, a, b, skip_above=True)
 
     def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs=None) -> None:
         """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast,
@@ -606,13 +491,11 @@ class EmbreeCaster:
         pa, pb = self._pending
         if fill_dirs is not None:
             fill_dirs(pa, pb)
-        o32, d32 = self._f32(0, n, bufs)
         if pb > pa:
-            self._cast_moving(pa, pb, bufs, o32[pa:pb], d32[pa:pb])
+            self._cast_moving(pa, pb, bufs)
         self._pending = (0, 0)
         self._check_static()
-        o, d, gid, dist, nrm = bufs[:5]
-        nrm_n, cos = _outputs(bufs, 0, n)
-        self._static.cast(self._model, o[:n], d[:n], dist[:n], gid[:n], nrm_n, o32, d32, cos)
+        o, d, gid, dist, nrm, cos = bufs
+        self._static.cast(o, d, dist, gid, cos, nrm, 0, n, threads=self.threads)
         far = np.flatnonzero(dist[:n] > cutoff)
         dist[far], gid[far], nrm[far] = -1.0, -1, 0.0

@@ -10,7 +10,7 @@ from conesim.rng import component_rng
 from conesim.scenario import build_layout, load_scenario
 from sim.sensors.lidar import LidarConfig, Vlp16
 from sim.sensors.lidar_embree import EmbreeCaster
-from sim.sensors.ray_primitives import ray_box, ray_curved
+from sim.sensors.lidar_kernel import ray_box, ray_curved
 from sim.world import WORLD_GEOMGROUP, World, build_world
 
 
@@ -55,6 +55,22 @@ def test_busy_street_scans_equal(yaw_rad: float) -> None:
     np.testing.assert_array_equal(a.last_labels.geom_id, b.last_labels.geom_id)
     ra, rb = np.linalg.norm(ca.xyz_m, axis=1), np.linalg.norm(cb.xyz_m, axis=1)
     np.testing.assert_allclose(ra, rb, atol=1e-5, rtol=0)
+
+
+def test_threads_give_the_same_scans_bit_for_bit() -> None:
+    # Every ray is cast on its own, so splitting a scan's 28,800 rays across 1, 2 or 3
+    # threads (interleaved 64-ray blocks) must not change one bit of it.
+    world = _scenario_world("busy_street")
+    scans = []
+    for threads in (1, 2, 3):
+        lidar = Vlp16(world, LidarConfig(threads=threads), np.random.default_rng(5))
+        scans.append((lidar.scan_now(), lidar.last_labels))
+    (c1, l1), rest = scans[0], scans[1:]
+    assert len(c1.xyz_m) > 15000
+    for c, lab in rest:
+        for name in ("xyz_m", "intensity", "ring", "t_s"):
+            np.testing.assert_array_equal(getattr(c, name), getattr(c1, name))
+        np.testing.assert_array_equal(lab.geom_id, l1.geom_id)
 
 
 def test_scans_equal_while_a_cone_is_knocked_over() -> None:
@@ -126,10 +142,13 @@ def test_primitives_match_mj_ray_geom() -> None:
                 for i in range(n)
             ]  # fmt: skip
         )
+        nrm = np.zeros(3)
         if gtype == G.mjGEOM_BOX:
-            got, _ = ray_box(pos, mat, size, pnt, vec)
+            got = np.array([ray_box(pos[i], mat[i], size[i], *pnt[i], *vec[i], nrm)
+                            for i in range(n)])  # fmt: skip
         else:
-            got, _ = ray_curved(np.full(n, int(gtype)), pos, mat, size, pnt, vec)
+            got = np.array([ray_curved(int(gtype), pos[i], mat[i], size[i], *pnt[i], *vec[i], nrm)
+                            for i in range(n)])  # fmt: skip
         assert ((want >= 0) == (got >= 0)).all(), gtype
         assert 0.2 * n < (want >= 0).sum() < n
         np.testing.assert_allclose(got[want >= 0], want[want >= 0], rtol=0, atol=1e-9)

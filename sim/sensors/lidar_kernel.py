@@ -1,0 +1,358 @@
+"""The Embree caster's per-ray work as one compiled loop (numba): cast, refine, walk.
+
+For each ray, :func:`cast_rays` does what :class:`sim.sensors.lidar_embree._GeomSet`
+describes, with the same floating-point operations in the same order as MuJoCo's
+``engine_ray.c`` (no fast-math, no fused multiply-adds), so the scans are those of the
+vectorised numpy version it replaces, bit for bit (``benchmarks/same_scans.py``):
+
+1. the flat geoms: the first triangle along the ray (``rtcIntersect1``, float32), its
+   distance recomputed in float64 against the triangle's plane; a box face that another
+   box shares is settled by ``ray_box`` against all of them, nearest first, the lower geom
+   id among equal distances (as ``mj_multiRay``);
+2. the curved geoms: the ray walks through the bounding-box proxies it enters (one
+   ``rtcIntersect1`` each, from just past the last one) until the next one starts beyond
+   its best hit or 32 have been crossed; each geom met is tested once, exactly
+   (``ray_sphere``, ``ray_capsule``, ``ray_cylinder``, ``ray_ellipsoid``); the nearest hit
+   wins, the first entered among equal distances.
+
+The kernels hold no GIL (``nogil``): a caller may split a batch of rays across threads.
+They are compiled on first use and cached beside this file (numba's ``cache=True``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+
+from sim.sensors import embree_rt
+
+embree_rt._lib()  # noqa: SLF001 - loads libembree4 and shows its symbols to numba's linker
+
+_isect1 = types.ExternalFunction(
+    "rtcIntersect1", types.void(types.uintp, types.uintp, types.uintp)
+)  # (RTCScene, RTCRayHit*, RTCIntersectArguments* = NULL); pointers as integers
+
+MINVAL = 1e-15  # mjMINVAL
+STEP_M = 1e-5  # past a proxy face before casting on
+MAX_PROXY_STEPS = 32
+BLOCK_RAYS = 64  # rays per block when threads share a batch
+_INVALID = 0xFFFFFFFF
+_SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER = 2, 3, 4, 5  # mjtGeom
+
+_JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+
+@njit(**_JIT)
+def _slot() -> tuple[np.ndarray, np.ndarray, int]:
+    """A 16-byte aligned RTCRayHit scratch slot: float32 words, uint32 words, address."""
+    buf = np.zeros(48, np.float32)
+    addr = buf.ctypes.data
+    off = ((16 - addr % 16) % 16) // 4
+    f = buf[off : off + 32]
+    return f, f.view(np.uint32), addr + off * 4
+
+
+@njit(**_JIT)
+def _intersect(scene, f, u, addr, ox, oy, oz, dx, dy, dz, tfar):
+    """First hit of one float32 ray: (primitive or -1, float32 tfar)."""
+    f[0], f[1], f[2], f[3] = ox, oy, oz, 0.0
+    f[4], f[5], f[6], f[7] = dx, dy, dz, 0.0
+    f[8] = tfar
+    u[9], u[10], u[11] = _INVALID, 0, 0
+    u[18], u[19] = _INVALID, _INVALID
+    _isect1(scene, addr, 0)
+    if u[18] == _INVALID:
+        return -1, f[8]
+    return np.int64(u[17]), f[8]
+
+
+@njit(**_JIT)
+def _quad(a, b, c):
+    """``ray_quad``: (smallest non-negative root or -1, both roots or -1)."""
+    det = b * b - a * c
+    if det >= MINVAL:
+        sq = np.sqrt(det)
+        x0 = (-b - sq) / a
+        x1 = (-b + sq) / a
+    else:
+        x0 = -1.0
+        x1 = -1.0
+    if x0 >= 0:
+        return x0, x0, x1
+    if x1 >= 0:
+        return x1, x0, x1
+    return -1.0, x0, x1
+
+
+@njit(**_JIT)
+def _sphere(px, py, pz, r2, ox, oy, oz, dx, dy, dz):
+    difx, dify, difz = ox - px, oy - py, oz - pz
+    a = dx * dx + dy * dy + dz * dz
+    b = dx * difx + dy * dify + dz * difz
+    c = difx * difx + dify * dify + difz * difz - r2
+    return _quad(a, b, c)[0]
+
+
+@njit(**_JIT)
+def ray_box(pos, mat, size, ox, oy, oz, dx, dy, dz, out_n):
+    """``ray_box`` of one ray, operation for operation; the world normal into ``out_n``."""
+    dif0, dif1, dif2 = ox - pos[0], oy - pos[1], oz - pos[2]
+    lp = np.empty(3)
+    lv = np.empty(3)
+    for k in range(3):
+        lp[k] = mat[k] * dif0 + mat[3 + k] * dif1 + mat[6 + k] * dif2
+        lv[k] = mat[k] * dx + mat[3 + k] * dy + mat[6 + k] * dz
+    x = -1.0
+    axis = 0
+    face_side = 0.0
+    for i in range(3):
+        ok = abs(lv[i]) > MINVAL
+        a = 1 if i == 0 else 0
+        b = 1 if i == 2 else 2
+        for side in (-1.0, 1.0):
+            sol = (side * size[i] - lp[i]) / lv[i]
+            p0 = lp[a] + sol * lv[a]
+            p1 = lp[b] + sol * lv[b]
+            if ok and sol >= 0 and abs(p0) <= size[a] and abs(p1) <= size[b] and (x < 0 or sol < x):
+                x = sol
+                axis = i
+                face_side = side
+    ssz = size[0] * size[0] + size[1] * size[1] + size[2] * size[2]
+    if not _sphere(pos[0], pos[1], pos[2], ssz, ox, oy, oz, dx, dy, dz) >= 0:
+        x = -1.0
+    if x < 0:
+        out_n[0], out_n[1], out_n[2] = 0.0, 0.0, 0.0
+    else:
+        out_n[0] = mat[axis] * face_side
+        out_n[1] = mat[3 + axis] * face_side
+        out_n[2] = mat[6 + axis] * face_side
+    return x
+
+
+@njit(**_JIT)
+def _capsule_ends(lp, lv, r, h, x, typ):
+    """``ray_capsule``'s two hemispheres after its side: the nearer hit and its type."""
+    a3 = lv[0] * lv[0] + lv[1] * lv[1] + lv[2] * lv[2]
+    for side in (1.0, -1.0):
+        ld2 = lp[2] - side * h
+        bb = lv[0] * lp[0] + lv[1] * lp[1] + lv[2] * ld2
+        cc = lp[0] * lp[0] + lp[1] * lp[1] + ld2 * ld2 - r * r
+        _, x0, x1 = _quad(a3, bb, cc)
+        for xx in (x0, x1):
+            z = lp[2] + xx * lv[2]
+            half = z >= h if side > 0 else z <= -h
+            if xx >= 0 and half and (x < 0 or xx < x):
+                x = xx
+                typ = side
+    return x, typ
+
+
+@njit(**_JIT)
+def _round(cyl, lp, lv, r, h, pos, ox, oy, oz, dx, dy, dz, nl):
+    """``ray_cylinder`` / ``ray_capsule`` in the local frame: distance; normal into nl."""
+    bound = r * r + h * h if cyl else (r + h) ** 2
+    inside = _sphere(pos[0], pos[1], pos[2], bound, ox, oy, oz, dx, dy, dz) >= 0
+    x = -1.0
+    typ = 0.0
+    if cyl:
+        ok = abs(lv[2]) > MINVAL
+        for side in (-1.0, 1.0):
+            sol = (side * h - lp[2]) / lv[2]
+            p0 = lp[0] + sol * lv[0]
+            p1 = lp[1] + sol * lv[1]
+            if ok and sol >= 0 and p0 * p0 + p1 * p1 <= r * r and (x < 0 or sol < x):
+                x = sol
+                typ = side
+    a = lv[0] ** 2 + lv[1] ** 2
+    b = lv[0] * lp[0] + lv[1] * lp[1]
+    c = lp[0] ** 2 + lp[1] ** 2 - r * r
+    sol = _quad(a, b, c)[0]
+    if sol >= 0 and abs(lp[2] + sol * lv[2]) <= h and (x < 0 or sol < x):
+        x = sol
+        typ = 0.0
+    if not cyl:
+        x, typ = _capsule_ends(lp, lv, r, h, x, typ)
+    if not inside:
+        x = -1.0
+    s0, s1, s2 = lp[0] + x * lv[0], lp[1] + x * lv[1], lp[2] + x * lv[2]
+    if cyl:
+        if typ == 0:
+            nl[0], nl[1], nl[2] = s0 * 1.0, s1 * 1.0, s2 * 0.0
+        else:
+            nl[0], nl[1], nl[2] = 0.0 * typ, 0.0 * typ, 1.0 * typ
+    else:
+        nl[0], nl[1], nl[2] = s0 - 0.0, s1 - 0.0, s2 - h * typ
+        if typ == 0:
+            nl[2] = 0.0
+    return x
+
+
+@njit(**_JIT)
+def ray_curved(gtype, pos, mat, size, ox, oy, oz, dx, dy, dz, out_n):
+    """Distance (-1: miss) of one ray against a curved geom; world normal into out_n."""
+    difx, dify, difz = ox - pos[0], oy - pos[1], oz - pos[2]
+    lp = np.empty(3)
+    lv = np.empty(3)
+    for i in range(3):  # R^T (p - pos), R^T v: mat row-major, R[j, i] = mat[3 j + i]
+        lp[i] = mat[i] * difx + mat[3 + i] * dify + mat[6 + i] * difz
+        lv[i] = mat[i] * dx + mat[3 + i] * dy + mat[6 + i] * dz
+    nl = np.zeros(3)
+    r, h = size[0], size[1]
+    x = -1.0
+    if gtype == _SPHERE:
+        x = _sphere(pos[0], pos[1], pos[2], r**2, ox, oy, oz, dx, dy, dz)
+        for i in range(3):
+            nl[i] = lp[i] + x * lv[i]
+    elif gtype == _CYLINDER or gtype == _CAPSULE:
+        x = _round(gtype == _CYLINDER, lp, lv, r, h, pos, ox, oy, oz, dx, dy, dz, nl)
+    elif gtype == _ELLIPSOID:
+        s0, s1, s2 = 1.0 / size[0] ** 2, 1.0 / size[1] ** 2, 1.0 / size[2] ** 2
+        a = s0 * lv[0] * lv[0] + s1 * lv[1] * lv[1] + s2 * lv[2] * lv[2]
+        b = s0 * lv[0] * lp[0] + s1 * lv[1] * lp[1] + s2 * lv[2] * lp[2]
+        c = s0 * lp[0] * lp[0] + s1 * lp[1] * lp[1] + s2 * lp[2] * lp[2] - 1.0
+        x = _quad(a, b, c)[0]
+        nl[0] = s0 * (lp[0] + x * lv[0])
+        nl[1] = s1 * (lp[1] + x * lv[1])
+        nl[2] = s2 * (lp[2] + x * lv[2])
+    norm = np.sqrt(nl[0] * nl[0] + nl[1] * nl[1] + nl[2] * nl[2])
+    norm = max(norm, MINVAL)
+    for i in range(3):
+        nl[i] = nl[i] / norm
+    if x < 0:
+        out_n[0], out_n[1], out_n[2] = 0.0, 0.0, 0.0
+    else:
+        for i in range(3):
+            out_n[i] = mat[3 * i] * nl[0] + mat[3 * i + 1] * nl[1] + mat[3 * i + 2] * nl[2]
+    return x
+
+
+@njit(**_JIT)
+def _box_tie(p, g, ox, oy, oz, dx, dy, dz, partners, box_pos, box_mat, geom_size, nb, nbest):
+    """A ray on a box face that other boxes share: ``ray_box`` against each, the nearest
+    hit, the lowest geom id among equal distances (``mj_multiRay``'s order); (distance or
+    -1, geom), its normal into ``nbest``."""
+    bx = ray_box(box_pos[g], box_mat[g], geom_size[g], ox, oy, oz, dx, dy, dz, nbest)
+    bkey = bx if bx >= 0 else np.inf
+    for k in range(partners.shape[1]):
+        q = partners[p, k]
+        if q < 0:
+            continue
+        qx = ray_box(box_pos[q], box_mat[q], geom_size[q], ox, oy, oz, dx, dy, dz, nb)
+        qkey = qx if qx >= 0 else np.inf
+        if qkey < bkey or (qkey == bkey and q < g):
+            bx, bkey, g = qx, qkey, q
+            nbest[0], nbest[1], nbest[2] = nb[0], nb[1], nb[2]
+    return bx, g
+
+
+@njit(**_JIT)
+def _walk(proxy, f, u, addr, ox, oy, oz, dx, dy, dz, best, t, cids):
+    """The proxies after the first (entered at float32 distance ``t``): one cast each
+    from just past the last, while the next may start before ``best``; their curved
+    geoms' indices into ``cids[1:]``; returns how many of ``cids`` are filled."""
+    t0 = np.float64(t) + STEP_M
+    nmet = 1
+    for _ in range(MAX_PROXY_STEPS - 1):
+        if not (best < 0 or t0 < best):
+            break
+        tf = np.float32(best - t0 + 1e-3) if best >= 0 else np.float32(1e30)
+        p, t = _intersect(
+            proxy, f, u, addr,
+            np.float32(ox + t0 * dx), np.float32(oy + t0 * dy), np.float32(oz + t0 * dz),
+            np.float32(dx), np.float32(dy), np.float32(dz), tf,
+        )  # fmt: skip
+        if p < 0:
+            break
+        t0 = t0 + np.float64(t) + STEP_M
+        cids[nmet] = p // 12
+        nmet += 1
+    return nmet
+
+
+@njit(**_JIT)
+def _seen(cids, k, c):
+    """Is ``c`` among ``cids[:k]``?"""
+    for j in range(k):
+        if cids[j] == c:
+            return True
+    return False
+
+
+@njit(**_JIT)
+def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
+    a, b, part, parts, o, d, dist, geom, cos, normal, top_z,
+    flat, tri_n, tri_c, tri_geom, tri_two_sided, tri_tie, partners,
+    box_pos, box_mat, geom_size,
+    proxy, curved, curved_type, curved_pos, curved_mat,
+):  # fmt: skip
+    """Updates the nearest hits of rays ``a:b`` (``dist`` -1 for none yet, ``geom``,
+    ``cos`` = |normal . d|, ``normal`` (n, 3)) with one geom set's flat and curved geoms:
+    of those rays, blocks of :data:`BLOCK_RAYS` number ``part``, ``part + parts``, ...
+    (``part`` 0, ``parts`` 1: all; threads given parts 0..k-1 of k share the work evenly
+    though one side of a scan may cost more than the other).
+    Rays rising (``d_z >= 0``) from above ``top_z`` are skipped (they miss the set).
+    ``flat`` / ``proxy``: scene handles, 0 for none."""
+    # One loop, no per-ray helper taking tuples of arrays: unpacking one costs atomic
+    # reference counts per array per ray (measured: 4x the whole cast).
+    f, u, addr = _slot()
+    nb = np.empty(3)
+    nbest = np.empty(3)
+    cids = np.empty(MAX_PROXY_STEPS, np.int64)
+    for i in range(a, b):
+        if ((i - a) // BLOCK_RAYS) % parts != part:
+            continue
+        ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
+        if not (dz < 0.0 or oz <= top_z):
+            continue
+        fox, foy, foz = np.float32(ox), np.float32(oy), np.float32(oz)
+        fdx, fdy, fdz = np.float32(dx), np.float32(dy), np.float32(dz)
+        # 1. flat geoms: the hit triangle, its plane in float64
+        di = dist[i]
+        tfar = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
+        p = -1
+        if flat != 0:
+            p, _ = _intersect(flat, f, u, addr, fox, foy, foz, fdx, fdy, fdz, tfar)
+        if p >= 0:
+            nx, ny, nz = tri_n[p, 0], tri_n[p, 1], tri_n[p, 2]
+            denom = dx * nx + dy * ny + dz * nz
+            x = (tri_c[p] - (ox * nx + oy * ny + oz * nz)) / denom
+            c = abs(denom)
+            if c < MINVAL:
+                x = -1.0
+            g = tri_geom[p]
+            front = tri_two_sided[p] or denom < -MINVAL
+            if tri_tie[p]:
+                x, g = _box_tie(p, g, ox, oy, oz, dx, dy, dz, partners, box_pos, box_mat,
+                                geom_size, nb, nbest)  # fmt: skip
+                nx, ny, nz = nbest[0], nbest[1], nbest[2]
+                c = abs(nx * dx + ny * dy + nz * dz)
+            if x >= 0 and front and (di < 0 or x < di):
+                dist[i], geom[i], cos[i] = x, g, c
+                normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+        # 2. curved geoms: walk the proxies, test each geom met once
+        if proxy == 0:
+            continue
+        di = dist[i]
+        tfar = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
+        p, t = _intersect(proxy, f, u, addr, fox, foy, foz, fdx, fdy, fdz, tfar)
+        if p < 0:
+            continue
+        hc = p // 12
+        hx = ray_curved(curved_type[hc], curved_pos[hc], curved_mat[hc], geom_size[curved[hc]],
+                        ox, oy, oz, dx, dy, dz, nbest)  # fmt: skip
+        best = hx if hx >= 0 and (di < 0 or hx < di) else di
+        cids[0] = hc
+        nmet = _walk(proxy, f, u, addr, ox, oy, oz, dx, dy, dz, best, t, cids)
+        for k in range(1, nmet):  # the nearest met (each once, in entry order), first of equals
+            ck = cids[k]
+            if _seen(cids, k, ck):
+                continue
+            xk = ray_curved(curved_type[ck], curved_pos[ck], curved_mat[ck],
+                            geom_size[curved[ck]], ox, oy, oz, dx, dy, dz, nb)  # fmt: skip
+            if xk >= 0 and (hx < 0 or xk < hx):
+                hx, hc = xk, ck
+                nbest[0], nbest[1], nbest[2] = nb[0], nb[1], nb[2]
+        if hx >= 0 and (di < 0 or hx < di):
+            dist[i], geom[i] = hx, curved[hc]
+            cos[i] = abs(nbest[0] * dx + nbest[1] * dy + nbest[2] * dz)
+            normal[i, 0], normal[i, 1], normal[i, 2] = nbest[0], nbest[1], nbest[2]
