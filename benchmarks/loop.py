@@ -13,12 +13,14 @@ its median ratio to this checkout in the same round. Stages: ``lidar`` (the VLP-
 slices and scan, inside physics), ``physics`` net of the LiDAR, and the stack's own
 stages (``perception`` is candidates + crops + classifier).
 
-The LiDAR rows (this checkout, one process, one core, the same 28,800 rays of a 10 Hz
-scan from the start pose, interleaved repeat by repeat): the project's scan with each
-backend (casts + float64 hits + noise, intensity, dropout, labels), bare ``mj_multiRay``
-(the 50 per-tick calls), and the bare Embree casts the ``embree`` backend makes (its
-BVHs' first hits of all the rays, float32, each with the output the backend asks of it,
-without the float64 hits, the walk through the curved geoms' proxies or the sensor model).
+The LiDAR rows (this checkout, one process, the same 28,800 rays of a 10 Hz scan from the
+start pose, interleaved repeat by repeat): the project's scan with each backend (casts +
+float64 hits + noise, intensity, dropout, labels; the embree backend with its static cast
+on 2 threads, the default, and on 1), bare ``mj_multiRay`` (the 50 per-tick calls), and
+bare ``embreex`` casts of the triangles the embree backend casts (embreex's own scenes and
+batch ``run``, one thread: the first hits of all the rays, float32, without the float64
+hits, the walk through the curved geoms' proxies or the sensor model). CPU ms is the
+calling thread's: a 2-thread scan's second thread does not show in it.
 """
 
 from __future__ import annotations
@@ -86,6 +88,16 @@ def _child(root: Path, scenario: str, duration: float, overrides: dict) -> dict:
 
 
 # -- the LiDAR rows ----------------------------------------------------------------------
+def embreex_scene(tris):
+    """An embreex scene of float32 triangles (T, 3, 3), committed."""
+    import numpy as np
+    from embreex import mesh_construction, rtcore_scene
+
+    scene = rtcore_scene.EmbreeScene()
+    mesh_construction.TriangleMesh(scene, np.ascontiguousarray(tris, dtype=np.float32))
+    return scene
+
+
 def lidar_rows(scene: str) -> dict[str, float]:
     """Median (wall, this thread's CPU) seconds of one 10 Hz scan's rays by each caster
     (see the module doc). On a loaded machine the CPU time is the steadier figure."""
@@ -101,19 +113,20 @@ def lidar_rows(scene: str) -> dict[str, float]:
     layout = build_layout(sc, path, component_rng(sc.seed, "course"))
     world = build_world(layout.cones, layout.props, sc.lighting)
     m, d = world.model, world.data
-    lidars = {b: Vlp16(world, LidarConfig(backend=b), np.random.default_rng(0)) for b in
-              ("embree", "mujoco")}  # fmt: skip
-    ref = lidars["mujoco"]
+    lidars = {(b, t): Vlp16(world, LidarConfig(backend=b, threads=t), np.random.default_rng(0))
+              for b, t in (("embree", 2), ("embree", 1), ("mujoco", 1))}  # fmt: skip
+    ref = lidars["mujoco", 1]
     pos, R = ref.pose_world()
     dirs = ref._dirs_lidar @ R.T  # noqa: SLF001 - the same rays, world frame
     n = len(dirs)
     gid, dist, nrm = np.zeros(n, np.int32), np.zeros(n), np.zeros((n, 3))
     bounds = ref._ray_bounds  # noqa: SLF001
-    caster = lidars["embree"]._caster  # noqa: SLF001
-    # each BVH with the output the backend asks of it: the hit triangle of the flat
-    # geoms, the hit and its distance of the curved geoms' proxies
-    scenes = [(s, out) for gs in (caster._static, caster._moving_set()) if gs is not None  # noqa: SLF001
-              for s, out in ((gs.flat, None), (gs.proxy, 1)) if s is not None]  # fmt: skip
+    caster = lidars["embree", 1]._caster  # noqa: SLF001
+    # embreex's own scenes of the same triangles, each cast with the output the backend
+    # needs: the hit triangle of the flat geoms, the hit and its distance of the proxies
+    scenes = [(embreex_scene(tris), out)
+              for gs in (caster._static, caster._moving_set()) if gs is not None  # noqa: SLF001
+              for tris, out in ((gs.tris, None), (gs.proxy_tris, 1)) if len(tris)]  # fmt: skip
     o32 = np.broadcast_to(pos, (n, 3)).astype(np.float32)
     d32 = dirs.astype(np.float32)
 
@@ -134,10 +147,11 @@ def lidar_rows(scene: str) -> dict[str, float]:
             s.run(o32, d32, output=out)
 
     fns = {
-        "scan, embree backend": lambda: scan(lidars["embree"]),
-        "scan, mujoco backend": lambda: scan(lidars["mujoco"]),
+        "scan, embree backend, 2 threads": lambda: scan(lidars["embree", 2]),
+        "scan, embree backend, 1 thread": lambda: scan(lidars["embree", 1]),
+        "scan, mujoco backend": lambda: scan(lidars["mujoco", 1]),
         "bare mj_multiRay, 50 per-tick calls": bare_mujoco,
-        "bare Embree casts (float32 first hits)": bare_embree,
+        "bare embreex casts (float32 first hits)": bare_embree,
     }
     wall: dict[str, list[float]] = {k: [] for k in fns}
     cpu: dict[str, list[float]] = {k: [] for k in fns}
@@ -201,7 +215,7 @@ def lidar_tables(lidar: dict) -> list:
         t.add_column("caster", ratio=1)
         for head in ("wall ms", "/ bare", "CPU ms", "/ bare"):
             t.add_column(head, justify="right", no_wrap=True)
-        bw, bc = rows["bare Embree casts (float32 first hits)"]
+        bw, bc = rows["bare embreex casts (float32 first hits)"]
         for k, (w, c) in rows.items():
             t.add_row(k, f"{1e3 * w:.2f}", f"{w / bw:.2f}", f"{1e3 * c:.2f}", f"{c / bc:.2f}")
         tables.append(t)

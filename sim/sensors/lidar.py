@@ -52,8 +52,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from conesim.msgs import PointCloud
+from sim.sensors import lidar_model
 from sim.sensors.delay import period_ticks
-from sim.sensors.rows import take_rows
 from sim.world import WORLD_GEOMGROUP, World
 
 #: elevation of laser id 0..15 (degrees), in firing order
@@ -159,18 +159,13 @@ def intensity_model(
     Returns:
         (N,) uint8: diffuse hits in 0-100, retroreflective hits in 101-255.
     """
-    retro = reflectivity > 100.0
-    fall = 1.0 / (1.0 + (range_m / range_falloff_m) ** 2)
-    # Each branch only where it applies (retroreflective hits are few; the power is dear).
-    out = reflectivity * cos_incidence
-    out *= fall
-    out += noise
-    np.clip(out, 0.0, 100.0, out=out)
-    r = np.flatnonzero(retro)
-    if len(r):
-        retro_i = 101.0 + (reflectivity[r] - 101.0) * np.power(cos_incidence[r], 0.3) * fall[r]
-        out[r] = np.clip(retro_i + noise[r], 101.0, 255.0)
-    return np.rint(out, out=out).astype(np.uint8)
+    return lidar_model.intensities(
+        np.asarray(reflectivity, np.float64),
+        np.asarray(cos_incidence, np.float64),
+        np.asarray(range_m, np.float64),
+        float(range_falloff_m),
+        np.asarray(noise, np.float64),
+    )
 
 
 def detection_probability(
@@ -337,49 +332,29 @@ class Vlp16:
         if self._caster is not None:
             self._caster.flush(self.n_rays, self._bufs, self.config.range_max_m, self._fill_dirs)
         cfg, w, rng = self.config, self._world, self._rng
-        dist = self._dist
-        hit = self._geomid >= 0
-        hit &= dist >= cfg.range_min_m
-        hit &= dist <= cfg.range_max_m
-        idx = np.flatnonzero(hit)
-        rng_m = dist[idx]
         if self._caster is not None:  # the caster's |normal . direction| at each hit
-            cos_inc = self._cos[idx]
+            cos = self._cos
         else:
-            cos_inc = np.einsum(
-                "ij,ij->i", take_rows(self._normal, idx), take_rows(self._dirs_world, idx)
-            )
-            np.abs(cos_inc, out=cos_inc)
-        g = self._geomid[idx]
+            cos = np.abs(np.einsum("ij,ij->i", self._normal, self._dirs_world))
+        idx, p = lidar_model.returns(
+            self._geomid, self._dist, cos, cfg.range_min_m, cfg.range_max_m,
+            self._dropout_k_refl, cfg.dropout,
+        )  # fmt: skip
         if cfg.dropout:
-            # detection_probability with its per-geom factor gathered (the same numbers)
-            snr = self._dropout_k_refl[g] * cos_inc
-            snr /= np.maximum(rng_m, 0.1) ** 2
-            np.negative(snr, out=snr)
-            p = -np.expm1(snr)
-            k = np.flatnonzero(rng.random(len(idx)) < p)
-            idx, rng_m, cos_inc, g = idx[k], rng_m[k], cos_inc[k], g[k]
+            idx = lidar_model.kept(idx, rng.random(len(idx)), p)
         n = len(idx)
-        rng_m = rng_m + cfg.range_noise_std_m * rng.standard_normal(n)
-        noise = cfg.intensity_noise_std * rng.standard_normal(n)
-        refl = w.geom_reflectivity[g]
-        intensity = intensity_model(refl, cos_inc, rng_m, cfg.range_falloff_m, noise)
-        xyz = np.multiply(
-            take_rows(self._dirs_lidar, idx),
-            rng_m[:, None],
-            out=np.empty((n, 3), np.float32),
-            casting="unsafe",
-        )  # the float64 products rounded to float32
-        self.last_labels = PointLabels(
-            geom_id=g.astype(np.int32, copy=False),  # a gathered copy already
-            cone_index=w.geom_cone_index[g],
-            prop_index=w.geom_prop_index[g],
-        )
+        z_range, z_intensity = rng.standard_normal(n), rng.standard_normal(n)
+        xyz, intensity, ring, t_out, g, cone, prop = lidar_model.points(
+            idx, self._dist, cos, self._geomid, z_range, z_intensity, cfg.range_noise_std_m,
+            cfg.intensity_noise_std, cfg.range_falloff_m, w.geom_reflectivity,
+            self._dirs_lidar, self._ring, t_s, w.geom_cone_index, w.geom_prop_index,
+        )  # fmt: skip
+        self.last_labels = PointLabels(geom_id=g, cone_index=cone, prop_index=prop)
         return PointCloud(
             xyz_m=xyz,
             intensity=intensity,
-            ring=self._ring[idx],
-            t_s=t_s[idx],
+            ring=ring,
+            t_s=t_out,
             stamp_s=stamp_s,
             T_base_from_lidar=self.T_base_from_lidar.copy(),
         )

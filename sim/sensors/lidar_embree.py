@@ -222,6 +222,7 @@ class _GeomSet:
     partners: np.ndarray  # (T, K) boxes sharing a triangle's face plane, -1 padded
     top_z: float  # above every triangle and proxy (m)
     geom_size: np.ndarray  # (ngeom, 3) the model's
+    proxy_tris: np.ndarray  # (12 C, 3, 3) the proxies' triangles, as in ``proxy``
     curved_type: np.ndarray  # (C,) their geom types
 
     @classmethod
@@ -262,6 +263,7 @@ class _GeomSet:
             )
             + _TOP_PAD_M,
             geom_size=np.ascontiguousarray(model.geom_size),
+            proxy_tris=proxies,
             curved_type=np.ascontiguousarray(model.geom_type[curved], np.int64),
         )
 
