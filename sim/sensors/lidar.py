@@ -236,6 +236,7 @@ class Vlp16:
             )
             self._origin = np.zeros((self.n_rays, 3))
             self._rots: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+            self._filled = 0  # rays 0:_filled have their origins and directions
             self._cos = np.zeros(self.n_rays)  # |cos| of the incidence at each hit
             self._bufs = (
                 self._origin,
@@ -261,6 +262,7 @@ class Vlp16:
         if self._caster is not None:  # cast against the static geoms at the scan's end
             if a == 0:
                 self._rots.clear()
+                self._filled = 0
             self._rots.append((a, b, R, pos))  # the rays when they are needed (both new)
             self._caster.record(a, b, self._bufs, self._fill_dirs)
             return
@@ -281,11 +283,14 @@ class Vlp16:
         )
 
     def _fill_dirs(self, a: int, b: int) -> None:
-        """Origins and world directions of the recorded rays ``a:b`` from their slices'
-        poses (one stacked matmul: the same numbers as slice by slice)."""
-        runs = [run for run in self._rots if run[0] >= a and run[1] <= b]
+        """Origins and world directions of the recorded rays up to ``b`` not filled yet
+        (rays ``a:b`` among them) from their slices' poses (one stacked matmul: the same
+        numbers as slice by slice). A row is written once a scan: the caster may be
+        reading the rows filled before from another thread."""
+        runs = [run for run in self._rots if run[0] >= self._filled and run[1] <= b]
         if not runs:
             return
+        self._filled = runs[-1][1]
         sizes = {rb - ra for ra, rb, _, _ in runs}
         lo, hi = runs[0][0], runs[-1][1]
         if len(sizes) == 1 and hi - lo == len(runs) * sizes.pop():

@@ -61,6 +61,8 @@ _TOP_PAD_M = 1e-2  # a ray rising from this far above a set's top misses it
 #: ticks the moving geoms must stand still before their BVH is rebuilt at the new pose
 _REST_TICKS = 2
 _SPLIT_MIN_RAYS = 4096  # fewer rays than twice this are cast in the calling thread
+#: recorded rays handed to the static cast's worker at once (8 ticks of a 10 Hz scan)
+_OVERLAP_RAYS = 4608
 
 _pool_lock = threading.Lock()
 _pools: dict[int, ThreadPoolExecutor] = {}
@@ -333,6 +335,13 @@ class EmbreeCaster:
     ) -> None:
         self._model, self._data = model, data
         self.threads = int(threads)
+        # The static geoms of a scan cast slice by slice: into buffers of their own, by a
+        # worker thread while the scan goes on (threads >= 2), merged at its end.
+        self._side: tuple[np.ndarray, ...] | None = None
+        self._static_from = 0  # rays before this have been handed to the static cast
+        self._futures: list = []
+        #: batches of rays whose static cast a worker thread did during their scan
+        self.static_handoffs = 0
         geoms = visible_geoms(model, geomgroup, bodyexclude)
         static = model.body_weldid[model.geom_bodyid[geoms]] == 0
         self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
@@ -424,10 +433,51 @@ class EmbreeCaster:
         against the moving geoms now with ``mj_multiRay`` itself (``flg_static = 0``:
         the same numbers as the mujoco backend, no BVH rebuilt every tick); once they
         have stood still for :data:`_REST_TICKS` ticks the BVH is rebuilt at the new pose.
+
+        The static geoms: with ``threads >= 2`` every :data:`_OVERLAP_RAYS` recorded rays
+        of an unfinished scan are handed to a worker thread, cast against the static BVH
+        into buffers of their own while the simulation goes on (the kernel holds no GIL),
+        and merged into
+        ``bufs`` at :meth:`flush`: nearest wins, the moving geoms' hit among equals, as
+        when the static geoms were cast after the moving ones (the same scans for any
+        number of threads). A tool that edits the static geoms' poses must do so between
+        scans (they are checked when a scan starts).
         """
         if a == 0:  # a new scan
-            _, _, gid, dist, nrm = bufs[:5]
-            dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
+            self._start_scan(bufs)
+        self._record_moving(a, b, bufs, fill_dirs)
+        n = len(bufs[0])
+        if self.threads >= 2 and b < n and b - self._static_from >= _OVERLAP_RAYS:
+            if fill_dirs is not None:
+                fill_dirs(self._static_from, b)
+            self._futures.append(_pool(1).submit(self._cast_static, self._static_from, b, bufs))
+            self.static_handoffs += 1
+            self._static_from = b
+
+    def _start_scan(self, bufs: tuple[np.ndarray, ...]) -> None:
+        self._wait_static()  # a scan abandoned half way (scan_now between on_ticks)
+        _, _, gid, dist, nrm, _ = bufs
+        dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
+        self._check_static()
+        n = len(dist)
+        if self._side is None or len(self._side[0]) != n:
+            self._side = (np.zeros(n), np.zeros(n, np.int32), np.zeros(n), np.zeros((n, 3)))
+        self._static_from = 0
+
+    def _cast_static(self, a: int, b: int, bufs: tuple[np.ndarray, ...], threads: int = 1):
+        """Rays ``a:b`` against the static geoms, into the side buffers."""
+        o, d = bufs[:2]
+        sd, sg, sc, sn = self._side
+        sd[a:b], sg[a:b], sn[a:b] = -1.0, -1, 0.0
+        self._static.cast(o, d, sd, sg, sc, sn, a, b, threads=threads)
+
+    def _wait_static(self) -> None:
+        for f in self._futures:
+            f.result()
+        self._futures.clear()
+
+    def _record_moving(self, a: int, b: int, bufs, fill_dirs) -> None:
+        """The moving geoms' part of :meth:`record`."""
         if len(self.moving_geoms) and not self._resting():
             pose = self._moving_pose_now()
             if self._moving is None or not np.array_equal(pose, self._moving_pose):
@@ -488,16 +538,20 @@ class EmbreeCaster:
             self._moving.cast(o, d, dist, gid, cos, nrm, a, b, skip_above=True)
 
     def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs=None) -> None:
-        """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast,
-        then the static geoms for all; ``mj_multiRay``'s outputs in ``bufs``."""
-        pa, pb = self._pending
+        """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast, the
+        static geoms for those not handed over yet, waits for the worker's, merges;
+        ``mj_multiRay``'s outputs in ``bufs``."""
         if fill_dirs is not None:
-            fill_dirs(pa, pb)
+            fill_dirs(0, n)
+        pa, pb = self._pending
         if pb > pa:
             self._cast_moving(pa, pb, bufs)
         self._pending = (0, 0)
-        self._check_static()
         o, d, gid, dist, nrm, cos = bufs
-        self._static.cast(o, d, dist, gid, cos, nrm, 0, n, threads=self.threads)
+        if n > self._static_from:
+            self._cast_static(self._static_from, n, bufs, threads=self.threads)
+        self._static_from = n
+        self._wait_static()
+        lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n)
         far = np.flatnonzero(dist[:n] > cutoff)
         dist[far], gid[far], nrm[far] = -1.0, -1, 0.0

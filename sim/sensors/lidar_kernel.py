@@ -356,3 +356,15 @@ def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
             dist[i], geom[i] = hx, curved[hc]
             cos[i] = abs(nbest[0] * dx + nbest[1] * dy + nbest[2] * dz)
             normal[i, 0], normal[i, 1], normal[i, 2] = nbest[0], nbest[1], nbest[2]
+
+
+@njit(**_JIT)
+def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b):
+    """Rays ``a:b``: the hit in the ``s*`` buffers (another geom set's) replaces the one in
+    ``dist, geom, cos, normal`` where it is strictly nearer (the first set wins ties, as if
+    the second had been cast after it)."""
+    for i in range(a, b):
+        x = sdist[i]
+        if x >= 0 and (dist[i] < 0 or x < dist[i]):
+            dist[i], geom[i], cos[i] = x, sgeom[i], scos[i]
+            normal[i, 0], normal[i, 1], normal[i, 2] = snormal[i, 0], snormal[i, 1], snormal[i, 2]

@@ -214,3 +214,34 @@ def test_rays_through_rows_of_overlapping_curved_geoms() -> None:
     np.testing.assert_allclose(got[1][hit], want_x[hit], rtol=0, atol=1e-9)
     curved = np.isin(m.geom_type[want_g[hit]], [2, 3, 4, 5])
     assert curved.mean() > 0.7 and len(np.unique(want_g[hit])) > 15  # 75 %, 25 geoms
+
+
+def test_closed_loop_is_bit_identical_with_the_static_cast_overlapped() -> None:
+    # threads=1: every scan's static cast at its end, in the loop's thread; threads=2:
+    # handed to a worker thread 8 ticks at a time while the loop steps and renders. The
+    # drive (poses, commands), the map and the metrics (timings aside) must not differ.
+    from conesim.loop import ClosedLoop
+
+    runs = []
+    for threads in (1, 2):
+        sc, path = load_scenario("busy_street")
+        lid = sc.sensors.lidar.model_copy(update={"threads": threads})
+        sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"lidar": lid})})
+        loop = ClosedLoop(sc, path)
+        res = loop.run(duration_s=1.5)
+        loop.close()
+        runs.append((loop, res))
+    (a, ra), (b, rb) = runs
+    for key in ("true_pose", "est_pose", "cmd_steer_rad", "cmd_speed_mps"):
+        np.testing.assert_array_equal(np.array(a.log[key]), np.array(b.log[key]), err_msg=key)
+    np.testing.assert_array_equal(a.latest_cloud.xyz_m, b.latest_cloud.xyz_m)
+    np.testing.assert_array_equal(
+        a.autonomy.cone_map.cones_xy_map_m, b.autonomy.cone_map.cones_xy_map_m
+    )
+    timing = {k for k in ra.metrics if "wall" in k or "time_factor" in k or k.endswith("_ms")}
+    assert {k: v for k, v in ra.metrics.items() if k not in timing} == {
+        k: v for k, v in rb.metrics.items() if k not in timing
+    }
+    # 15 scans of 28,800 rays, 6 hand-offs of 4,608 each (the rest at the scan's end)
+    assert a.lidar._caster.static_handoffs == 0  # noqa: SLF001
+    assert b.lidar._caster.static_handoffs == 15 * 6  # noqa: SLF001
