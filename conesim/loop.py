@@ -28,7 +28,14 @@ import numpy as np
 
 from conesim.course import TrackCourse
 from conesim.events import EventJudge
-from conesim.msgs import GnssFix, PointCloud, PoseMeasurement, VehicleCommand, WheelOdometry
+from conesim.msgs import (
+    GnssFix,
+    PointCloud,
+    Pose2D,
+    PoseMeasurement,
+    VehicleCommand,
+    WheelOdometry,
+)
 from conesim.referee import PeriodNews, Referee
 from conesim.rng import component_rng
 from conesim.scenario import CONTROL_RATE_HZ, Scenario, build_layout
@@ -100,6 +107,7 @@ class _ConeEvents:
         d.qpos[qadr : qadr + 2] = (x_m, y_m)
         d.qvel[vadr : vadr + 6] = 0.0
         mujoco.mj_forward(m, d)
+        self.loop.forget_truth()  # mj_forward moved every site to the new positions
         self.loop.referee.place_cone(i, removed=i == self.removed)
 
 
@@ -211,8 +219,29 @@ class ClosedLoop:
         self.last_command = VehicleCommand(0.0, 0.0, 0.0)
         self.done = False
         self._sensed_tick = -1
+        self._truth_key: tuple[Any, float] | None = None
+        self._truth: tuple[Pose2D, float] = (Pose2D(0.0, 0.0, 0.0), 0.0)
         self.log: dict[str, list[Any]] = defaultdict(list)
         self._wall_start = time.perf_counter()
+
+    def truth(self) -> tuple[Pose2D, float]:
+        """The car's true pose and forward speed now (``world.vehicle_pose()``,
+        ``world.vehicle_speed_mps()``), read once per physics state: the referee, the
+        log, the pose sensor and the detector ask at the same state several times a
+        period. Held until the physics runs, ``world.data`` or its time changes, or
+        :meth:`forget_truth`."""
+        d = self.world.data
+        key = self._truth_key
+        if key is None or key[0] is not d or key[1] != d.time:
+            w = self.world
+            self._truth = (w.vehicle_pose(), w.vehicle_speed_mps())
+            self._truth_key = (d, d.time)
+        return self._truth
+
+    def forget_truth(self) -> None:
+        """Drops what :meth:`truth` holds (call after changing ``world.data`` by hand,
+        e.g. ``mj_forward`` after moving a body)."""
+        self._truth_key = None
 
     def _now(self) -> float:
         return float(self.world.data.time)
@@ -260,7 +289,7 @@ class ClosedLoop:
         """Hands the stack the messages due at this tick, oldest first."""
         a = self.autonomy
         if self.pose_sensor is not None:
-            a.on_pose(self.pose_sensor.measure())
+            a.on_pose(self.pose_sensor.measure(self.truth()[0]))
         if self.estimation_sensors:
             if self.tick > 0 and not self._estimation_sensors_on_ticks:
                 for sensor in self.estimation_sensors:
@@ -273,7 +302,7 @@ class ClosedLoop:
             self._hand_over(due)
         if self.detector is not None and self.tick % self.detector_ticks == 0:
             t0 = time.perf_counter()
-            detections = self.detector.detect()
+            detections = self.detector.detect(self.truth()[0])
             self.sim_timing.add("perception", time.perf_counter() - t0)
             a.on_detections(detections)
         if self.faults is not None:
@@ -337,7 +366,7 @@ class ClosedLoop:
         """
         t_s = float(self.world.data.time)
         pose = self.sense()
-        speed = self.world.vehicle_speed_mps()
+        true, speed = self.truth()
         if isinstance(command, VehicleCommand):
             auto = cmd = command
         else:
@@ -345,10 +374,10 @@ class ClosedLoop:
             cmd = auto if command is None else command(auto)
         self.actuation.command(cmd, t_s)
         self.last_command = cmd
-        self._log(pose, speed, cmd)
+        self._log(true, pose, speed, cmd)
         t1 = time.perf_counter()
         self._advance_physics()
-        self.news = self.referee.judge(self.autonomy.path)
+        self.news = self.referee.judge(self.autonomy.path, self.truth()[0])
         self.sim_timing.add("physics", time.perf_counter() - t1)
         if self._course_complete(pose, speed, auto):
             self.done = True
@@ -375,11 +404,14 @@ class ClosedLoop:
                     self.tick += 1
                     for hook in self.tick_hooks:
                         hook()
+            self._truth_key = None
             return
+        ctrl_out, index, step = d.ctrl, self.actuation.ctrl_index, mujoco.mj_step
         for ctrl, count in zip(controls, counts, strict=True):
-            d.ctrl[ids] = ctrl
-            mujoco.mj_step(m, d, count)
+            ctrl_out[index] = ctrl
+            step(m, d, count)
         self.tick += self.control_ticks
+        self._truth_key = None
 
     def _course_complete(self, pose, speed: float, auto: VehicleCommand) -> bool:
         """The path has been driven to its end and the car has stopped (and an event's
@@ -394,15 +426,15 @@ class ClosedLoop:
         near_end = math.hypot(end_x - pose.x_m, end_y - pose.y_m) < 3.0
         return bool(near_end and auto.speed_mps < 0.05 and speed < 0.2)
 
-    def _log(self, est, speed: float, cmd: VehicleCommand) -> None:
-        true = self.world.vehicle_pose()
-        self.log["t_s"].append(true.t_s)
-        self.log["true_pose"].append(true.as_array())
-        self.log["est_pose"].append(est.as_array())
-        self.log["speed_mps"].append(speed)
-        self.log["steer_rad"].append(self.actuation.steer_rad)
-        self.log["cmd_steer_rad"].append(cmd.steer_rad)
-        self.log["cmd_speed_mps"].append(cmd.speed_mps)
+    def _log(self, true: Pose2D, est: Pose2D, speed: float, cmd: VehicleCommand) -> None:
+        log = self.log
+        log["t_s"].append(true.t_s)
+        log["true_pose"].append(true.as_array())
+        log["est_pose"].append(est.as_array())
+        log["speed_mps"].append(speed)
+        log["steer_rad"].append(self.actuation.steer_rad)
+        log["cmd_steer_rad"].append(cmd.steer_rad)
+        log["cmd_speed_mps"].append(cmd.speed_mps)
 
     # -- whole run ---------------------------------------------------------------------
     def run(self, duration_s: float | None = None, progress=None) -> RunResult:

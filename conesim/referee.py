@@ -36,6 +36,9 @@ class PeriodNews:
     wrong_side: int = 0
 
 
+_NO_NEWS = PeriodNews()  # the usual period's (frozen: one instance serves them all)
+
+
 class Referee:
     """Judges one run in one world.
 
@@ -70,6 +73,9 @@ class Referee:
         #: cones taken off the course mid-run (``[faults]``): they need not be passed
         self.removed = np.zeros(n, dtype=bool)
         self.map_truth_index: list[int] = []
+        #: the counts of ``hit``, ``side_passed != 0`` and ``wrong_side`` (kept by
+        #: :meth:`judge`, so a per-step reader need not count the arrays)
+        self.n_hit = self.n_passed = self.n_wrong_side = 0
         self.cones_settled = False
         self._cones_awake_before = True
         self._car_tree = int(m.body_treeid[world.chassis_body_id])
@@ -102,15 +108,22 @@ class Referee:
         self.initial_cones_xyz_m[i] = self.world.data.xpos[self.world.cone_body_ids[i]]
         self.removed[i] |= removed
 
-    def judge(self, path: Path2D) -> PeriodNews:
+    def judge(self, path: Path2D, true: Pose2D | None = None) -> PeriodNews:
         """The cones newly hit and passed since the last call (call once after every
-        control period's physics); ``path`` is the stack's plan now. An event's judge
-        sees the same true pose."""
-        true = self.world.vehicle_pose()
+        control period's physics); ``path`` is the stack's plan now, ``true`` the car's
+        true pose now when the caller has it (``world.vehicle_pose()``). An event's
+        judge sees the same true pose."""
+        if true is None:
+            true = self.world.vehicle_pose()
         hits = self._watch_cones()
         passes, wrong = self._watch_passes(path, true)
         if self.event is not None:
             self.event.judge(true.t_s, true.x_m, true.y_m, true.yaw_rad)
+        if hits == passes == wrong == 0:
+            return _NO_NEWS
+        self.n_hit += hits
+        self.n_passed += passes
+        self.n_wrong_side += wrong
         return PeriodNews(hits=hits, passes=passes, wrong_side=wrong)
 
     def _watch_cones(self) -> int:

@@ -57,6 +57,12 @@ class Actuation:
         self._act_drive = (m.actuator("drive_rl").id, m.actuator("drive_rr").id)
         #: actuator ids in the order of :meth:`plan`'s columns
         self.actuator_ids = np.array(self._act_steer + self._act_drive, dtype=np.intp)
+        ids = self.actuator_ids
+        #: ``data.ctrl[ctrl_index]`` are the actuators of :meth:`plan`'s columns: a slice
+        #: when they are one block (cheaper to write per run), else the ids
+        self.ctrl_index: slice | np.ndarray = ids
+        if np.array_equal(ids, np.arange(ids[0], ids[0] + len(ids))):
+            self.ctrl_index = slice(int(ids[0]), int(ids[0]) + len(ids))
         self._pending: deque[tuple[float, float]] = deque()
         self._steer_target_rad = 0.0
         self._speed_target_mps = 0.0
@@ -88,24 +94,39 @@ class Actuation:
         dt = self._dt_s
         lock, max_step = p.steer_lock_rad, p.steer_rate_radps * dt
         up, down = p.max_accel_mps2 * dt, p.max_decel_mps2 * dt
-        h = 0.5 * p.track_m / p.wheelbase_m
+        h = 0.5 * p.track_m / p.wheelbase_m  # as ackermann_angles' (inlined below)
         inv_r = 1.0 / p.wheel_radius_m
         pending = self._pending
         steer, speed, v_target = self.steer_rad, self.speed_ref_mps, self._speed_target_mps
         target = min(max(self._steer_target_rad, -lock), lock)
         controls: list[tuple[float, float, float, float]] = []
         counts: list[int] = []
-        last: tuple[float, float] | None = None
+        last_steer = last_speed = math.nan  # no run yet (NaN equals nothing)
         t = float(self._data.time)
         t_last = t + (n_ticks - 1) * dt  # the period's last tick
+        due = pending[0][0] if pending else math.inf
+        tan, atan = math.tan, math.atan
         for i in range(n_ticks):
-            while pending and pending[0][0] <= t + 1e-12:
-                self._steer_target_rad = pending.popleft()[1]
-                target = min(max(self._steer_target_rad, -lock), lock)
-            steer += min(max(target - steer, -max_step), max_step)
-            speed += min(max(v_target - speed, -down), up)
+            if due <= t + 1e-12:
+                while pending and pending[0][0] <= t + 1e-12:
+                    self._steer_target_rad = pending.popleft()[1]
+                    target = min(max(self._steer_target_rad, -lock), lock)
+                due = pending[0][0] if pending else math.inf
+            # min(max(x, -a), a) written as comparisons (the same float, NaN included)
+            d_steer = target - steer
+            if d_steer > max_step:
+                d_steer = max_step
+            elif d_steer < -max_step:
+                d_steer = -max_step
+            steer += d_steer
+            d_speed = v_target - speed
+            if d_speed > up:
+                d_speed = up
+            elif d_speed < -down:
+                d_speed = -down
+            speed += d_speed
             t += dt
-            if (steer, speed) == last:
+            if steer == last_steer and speed == last_speed:
                 counts[-1] += 1
                 # A fixed point of both updates (the next tick adds nothing) with no
                 # target due by the period's last tick (a margin far above the rounding
@@ -113,20 +134,26 @@ class Actuation:
                 # target falls due at the next period's first tick): the remaining
                 # ticks repeat this run, bit for bit.
                 if (
-                    (not pending or pending[0][0] > t_last + 1e-9)
+                    due > t_last + 1e-9
                     and steer + min(max(target - steer, -max_step), max_step) == steer
                     and speed + min(max(v_target - speed, -down), up) == speed
                 ):
                     counts[-1] += n_ticks - 1 - i
                     break
                 continue
-            last = (steer, speed)
-            left, right = ackermann_angles(steer, p.wheelbase_m, p.track_m)
-            # Electronic differential: each rear wheel at the speed of its own turn
-            # radius, v * (1 -/+ (t / 2) tan d / L).
-            tan_d = math.tan(steer)
+            last_steer, last_speed = steer, speed
+            # ackermann_angles(steer, ...), and the electronic differential: each rear
+            # wheel at the speed of its own turn radius, v * (1 -/+ (t / 2) tan d / L).
+            tan_d = tan(steer)
             omega = speed * inv_r
-            controls.append((left, right, omega * (1.0 - h * tan_d), omega * (1.0 + h * tan_d)))
+            controls.append(
+                (
+                    atan(tan_d / (1.0 - h * tan_d)),
+                    atan(tan_d / (1.0 + h * tan_d)),
+                    omega * (1.0 - h * tan_d),
+                    omega * (1.0 + h * tan_d),
+                )
+            )
             counts.append(1)
         self.steer_rad, self.speed_ref_mps = steer, speed
         return controls, counts
@@ -134,4 +161,4 @@ class Actuation:
     def step(self) -> None:
         """Advances the servo and drive by one physics step and writes ``data.ctrl``."""
         controls, _ = self.plan(1)
-        self._data.ctrl[self.actuator_ids] = controls[0]
+        self._data.ctrl[self.ctrl_index] = controls[0]

@@ -35,6 +35,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from conesim.msgs import Pose2D
 from sim import geom_mesh
 
+_object_velocity = mujoco.mj_objectVelocity
+_OBJ_SITE = mujoco.mjtObj.mjOBJ_SITE
+
 ASSET_DIR = Path(__file__).resolve().parents[1] / "assets"
 CONE_KINDS = (
     "thesis_cone",
@@ -232,6 +235,9 @@ class World:
     render_source: Callable[[], mujoco.MjModel] | None = field(default=None, repr=False)
     _velocity6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False)
     _render: tuple[mujoco.MjModel, mujoco.MjData] | None = field(default=None, repr=False)
+    _base_site_views: tuple[mujoco.MjData, np.ndarray, np.ndarray] | None = field(
+        default=None, repr=False
+    )
 
     @property
     def render_model(self) -> mujoco.MjModel:
@@ -271,18 +277,25 @@ class World:
 
     def vehicle_pose(self) -> Pose2D:
         """The true pose of ``base`` (rear-axle centre on the ground) in ``map``."""
-        x, y, _ = self.data.site_xpos[self.base_site_id].tolist()
-        xmat = self.data.site_xmat[self.base_site_id]  # row-major 3 x 3
-        yaw = math.atan2(float(xmat[3]), float(xmat[0]))
-        return Pose2D(x, y, yaw, float(self.data.time))
+        xpos, xmat = self._base_views()
+        x, y, _ = xpos.tolist()
+        r = xmat.tolist()  # row-major 3 x 3
+        return Pose2D(x, y, math.atan2(r[3], r[0]), float(self.data.time))
 
     def vehicle_speed_mps(self) -> float:
         """True forward speed of ``base`` (m/s, + forward)."""
         vel = self._velocity6
-        mujoco.mj_objectVelocity(
-            self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, self.base_site_id, vel, 1
-        )
-        return float(vel[3])
+        _object_velocity(self.model, self.data, _OBJ_SITE, self.base_site_id, vel, 1)
+        return vel.item(3)
+
+    def _base_views(self) -> tuple[np.ndarray, np.ndarray]:
+        """``base``'s rows of ``data.site_xpos`` and ``site_xmat`` (views, made once per
+        ``data``: reading them per call costs more than the pose itself)."""
+        views = self._base_site_views
+        if views is None or views[0] is not self.data:
+            d, i = self.data, self.base_site_id
+            views = self._base_site_views = (d, d.site_xpos[i], d.site_xmat[i])
+        return views[1], views[2]
 
     def cone_positions_xyz_m(self) -> np.ndarray:
         """(N, 3) true cone base-centre positions in ``map`` (m)."""

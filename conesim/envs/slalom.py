@@ -165,13 +165,17 @@ class _Episode:
     steer_lock_rad: float
     actions: list[tuple[float, float]] = field(default_factory=list)
     cursor: PathCursor | None = None
+    #: the cursor's path's x and y columns, contiguous (``np.interp`` copies a strided
+    #: column whole at every call)
+    path_x_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    path_y_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     prev_xy_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
     prev_steer_cmd_rad: float = 0.0
     progress_m: float = 0.0
     s_prev_m: float = 0.0
 
 
-@dataclass
+@dataclass(slots=True)
 class _Geometry:
     """The car (estimate) relative to the path at one observation."""
 
@@ -338,6 +342,8 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             cur = PathCursor.of(path)
             cur.index, ep.s_prev_m, _ = cur.project(ep.prev_xy_m, 0, len(cur.s_m) - 1)
             ep.cursor = cur
+            ep.path_x_m = np.ascontiguousarray(path.xy_map_m[:, 0])
+            ep.path_y_m = np.ascontiguousarray(path.xy_map_m[:, 1])
         return ep.cursor
 
     def _observe(self) -> tuple[np.ndarray, _Geometry]:
@@ -345,7 +351,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         loop = ep.loop
         pose = loop.sense()
         obs = np.zeros(self._obs_size)
-        obs[0] = loop.world.vehicle_speed_mps()
+        obs[0] = loop.truth()[1]
         obs[1] = loop.actuation.steer_rad
         xy = np.array((pose.x_m, pose.y_m))
         c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
@@ -354,7 +360,7 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         cur = self._cursor(ep)
         k0 = 4
         if cur is not None:
-            p, s_m, n_seg = cur.path.xy_map_m, cur.s_m, len(cur.s_m) - 1
+            s_m, n_seg = cur.s_m, len(cur.s_m) - 1
             hi = int(s_m.searchsorted(s_m[cur.index] + _PATH_WINDOW_M)) + 1
             j, geo.s_m, offset_m = cur.project(xy, cur.index, min(hi, n_seg))
             cur.index = j
@@ -365,8 +371,8 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             obs[2], obs[3] = geo.cte_m, wrap_angle(math.atan2(dy, dx) - pose.yaw_rad)
             s_pts = self._steps_m + geo.s_m
             pts = np.empty((self.n_path_points, 2))
-            pts[:, 0] = np.interp(s_pts, s_m, p[:, 0])
-            pts[:, 1] = np.interp(s_pts, s_m, p[:, 1])
+            pts[:, 0] = np.interp(s_pts, s_m, ep.path_x_m)
+            pts[:, 1] = np.interp(s_pts, s_m, ep.path_y_m)
             pts -= xy
             obs[k0 : k0 + 2 * self.n_path_points] = (pts @ rot_T).ravel()
         self._observe_cones(obs, xy, rot_T, k0 + 2 * self.n_path_points)
@@ -412,10 +418,10 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         }
         ref = loop.referee
         reason = ""
-        all_passed = bool((ref.side_passed != 0).all())
+        all_passed = ref.n_passed == len(ref.side_passed)
         if loop.done or (geo.remaining_m < self.finish_distance_m and all_passed):
             reason = "course_complete"
-        elif self.terminate_on_hit and ref.hit.any():
+        elif self.terminate_on_hit and ref.n_hit > 0:
             reason = "cone_hit"
         elif abs(geo.cte_m) > self.max_cross_track_m:
             reason = "off_course"
@@ -430,9 +436,9 @@ class SlalomEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             "loop_seed": ep.loop_seed,
             "cross_track_error_m": float(cte_m),
             "progress_m": float(ep.progress_m),
-            "cones_hit": int(ref.hit.sum()),
-            "cones_passed": int(np.count_nonzero(ref.side_passed)),
-            "wrong_side": int(ref.wrong_side.sum()),
+            "cones_hit": ref.n_hit,
+            "cones_passed": ref.n_passed,
+            "wrong_side": ref.n_wrong_side,
             "course_complete": reason == "course_complete",
             "end_reason": reason,
         }

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from conesim.msgs import ConeDetection, PoseMeasurement
+from conesim.msgs import ConeDetection, Pose2D, PoseMeasurement
 from sim.world import WORLD_GEOMGROUP, World
 
 _PROBE_HEIGHT_M = 0.15
@@ -78,12 +78,14 @@ class GroundTruthDetector:
                 visible.append(i)
         return np.array(visible, dtype=np.int64), cones_xy
 
-    def detect(self) -> list[ConeDetection]:
-        """Detections of the visible cones, base centre in ``base``."""
+    def detect(self, pose: Pose2D | None = None) -> list[ConeDetection]:
+        """Detections of the visible cones, base centre in ``base``; ``pose``: the car's
+        true pose now when the caller has it (``world.vehicle_pose()``)."""
         idx, cones = self._visible()
         if idx.size == 0:
             return []
-        pose = self._world.vehicle_pose()
+        if pose is None:
+            pose = self._world.vehicle_pose()
         xy_base = pose.transform_to_base(cones[idx])
         t_s = pose.t_s
         classes = [self._classes[i] for i in idx.tolist()]
@@ -107,6 +109,9 @@ class GroundTruthPoseSensor:
     def __init__(self, world: World) -> None:
         self._world = world
 
-    def measure(self) -> PoseMeasurement:
-        pose = self._world.vehicle_pose()
+    def measure(self, pose: Pose2D | None = None) -> PoseMeasurement:
+        """The true pose now; ``pose``: it, when the caller has it
+        (``world.vehicle_pose()``)."""
+        if pose is None:
+            pose = self._world.vehicle_pose()
         return PoseMeasurement(pose=pose, t_s=pose.t_s)
