@@ -38,6 +38,13 @@ class PeriodNews:
 
 _NO_NEWS = PeriodNews()  # the usual period's (frozen: one instance serves them all)
 
+#: up to this many cones the pass watch runs on Python floats (numpy's per-call cost is
+#: most of the work for a slalom's ten); more, on arrays
+_FLOAT_PASS_WATCH_CONES = 32
+#: a float x within this fraction of its terms' size of 0 has the sign of the array x
+#: for sure (the two differ by a few ulp: the array's dot product is BLAS's, fused)
+_SIGN_SURE = 1e-9
+
 
 class Referee:
     """Judges one run in one world.
@@ -83,7 +90,11 @@ class Referee:
         fp = world.vehicle.footprint_m
         #: a cone is passed when it goes behind the middle of the car
         self.x_ref_m = 0.5 * (fp[0] + fp[1])
-        self._cone_x_prev_m = self._cones_x_base(world.vehicle_pose())
+        #: each cone's x in ``base`` at the last period (a list of floats up to
+        #: ``_FLOAT_PASS_WATCH_CONES`` cones, see :meth:`_crossings`)
+        self._cone_x_prev_m: np.ndarray | list[float] = self._cones_x_base(world.vehicle_pose())
+        if n <= _FLOAT_PASS_WATCH_CONES:
+            self._cone_x_prev_m = self._cone_x_prev_m.tolist()
 
     # -- per period ---------------------------------------------------------------------
     def label_map(self, cone_map: ConeMap, detections: list[ConeDetection]) -> None:
@@ -156,15 +167,42 @@ class Referee:
         c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
         return (self.initial_cones_xyz_m[:, :2] - (pose.x_m, pose.y_m)) @ (c, s) - self.x_ref_m
 
+    def _crossings(self, true: Pose2D, prev: list[float]) -> list[int]:
+        """:meth:`_watch_passes`' crossing cones on floats, the same as on arrays: only
+        the signs of x are compared, and an x too near 0 for its sign to be sure is
+        taken from :meth:`_cones_x_base` (``prev`` is updated in place)."""
+        c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
+        px, py, x_ref = true.x_m, true.y_m, self.x_ref_m
+        unpassed = (self.side_passed == 0).tolist()
+        exact: list[float] | None = None
+        out: list[int] = []
+        for i, (cx, cy) in enumerate(self.initial_cones_xyz_m[:, :2].tolist()):
+            dx, dy = cx - px, cy - py
+            x = dx * c + dy * s - x_ref
+            if abs(x) <= _SIGN_SURE * (abs(dx) + abs(dy) + abs(x_ref)):
+                if exact is None:
+                    exact = self._cones_x_base(true).tolist()
+                x = exact[i]
+            if prev[i] > 0 and x <= 0 and unpassed[i]:
+                out.append(i)
+            prev[i] = x
+        return out
+
     def _watch_passes(self, path: Path2D, true: Pose2D) -> tuple[int, int]:
         """Cones whose x in ``base`` (from the middle of the car) went from > 0 to <= 0
         within 6 m sideways, first time only (as :func:`conesim.metrics.sides_passed`)."""
-        x = self._cones_x_base(true)
-        crossing = (self._cone_x_prev_m > 0) & (x <= 0) & (self.side_passed == 0)
-        self._cone_x_prev_m = x
-        if not crossing.any():
-            return 0, 0
-        idx = np.flatnonzero(crossing)
+        if isinstance(self._cone_x_prev_m, list):
+            crossing = self._crossings(true, self._cone_x_prev_m)
+            if not crossing:
+                return 0, 0
+            idx = np.array(crossing, dtype=np.intp)
+        else:
+            x = self._cones_x_base(true)
+            crossing_mask = (self._cone_x_prev_m > 0) & (x <= 0) & (self.side_passed == 0)
+            self._cone_x_prev_m = x
+            if not crossing_mask.any():
+                return 0, 0
+            idx = np.flatnonzero(crossing_mask)
         c, s = math.cos(true.yaw_rad), math.sin(true.yaw_rad)
         y = (self.initial_cones_xyz_m[idx, :2] - (true.x_m, true.y_m)) @ (-s, c)
         near = np.abs(y) < metrics.PASS_LATERAL_M

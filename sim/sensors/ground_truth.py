@@ -54,51 +54,60 @@ class GroundTruthDetector:
 
     def visible_cones(self) -> np.ndarray:
         """Indices of the cones visible from the LiDAR site now."""
-        return self._visible()[0]
+        return np.array(self._visible()[0], dtype=np.int64)
 
-    def _visible(self) -> tuple[np.ndarray, np.ndarray]:
-        """The visible cones' indices and all cones' true positions (N, 2) in ``map``."""
+    def _visible(self) -> tuple[list[int], list[list[float]]]:
+        """The visible cones' indices and all cones' true positions ``[x, y]`` in
+        ``map``. The few cones of a course are tested as floats (the same comparisons
+        as on arrays, without numpy's cost per call)."""
         w, m, d = self._world, self._world.model, self._world.data
         vec = d.xpos[w.cone_body_ids]  # a copy (fancy indexing)
-        cones_xy = vec[:, :2].copy()
+        cones_xy = vec[:, :2].tolist()
         origin = d.site_xpos[w.lidar_site_id].copy()
         vec[:, 2] += _PROBE_HEIGHT_M
         vec -= origin
         local = vec @ d.site_xmat[w.lidar_site_id].reshape(3, 3)  # rows: R.T @ v
-        x, y = local[:, 0], local[:, 1]
-        # Ahead, in range, and |atan2(y, x)| <= half the field of view (x > 0 here).
-        ok = (x > 0.0) & (np.abs(y) <= x * self._tan_half_fov)
-        ok &= x * x + y * y <= self.config.range_max_m**2
+        tan_half_fov, range2 = self._tan_half_fov, self.config.range_max_m**2
         visible = []
         geomid, cone_of_geom = self._geomid, w.geom_cone_index
-        for i in np.flatnonzero(ok).tolist():
+        ray, group, chassis = mujoco.mj_ray, WORLD_GEOMGROUP, w.chassis_body_id
+        for i, (x, y, _) in enumerate(local.tolist()):
+            # Ahead, in range, and |atan2(y, x)| <= half the field of view (x > 0 here).
+            if not (x > 0.0 and abs(y) <= x * tan_half_fov and x * x + y * y <= range2):
+                continue
             # The first geom a ray from the LiDAR to the probe point hits must be the cone.
-            mujoco.mj_ray(m, d, origin, vec[i], WORLD_GEOMGROUP, 1, w.chassis_body_id, geomid)
+            ray(m, d, origin, vec[i], group, 1, chassis, geomid)
             if geomid[0] >= 0 and cone_of_geom[geomid[0]] == i:
                 visible.append(i)
-        return np.array(visible, dtype=np.int64), cones_xy
+        return visible, cones_xy
 
     def detect(self, pose: Pose2D | None = None) -> list[ConeDetection]:
         """Detections of the visible cones, base centre in ``base``; ``pose``: the car's
         true pose now when the caller has it (``world.vehicle_pose()``)."""
         idx, cones = self._visible()
-        if idx.size == 0:
+        if not idx:
             return []
         if pose is None:
             pose = self._world.vehicle_pose()
-        xy_base = pose.transform_to_base(cones[idx])
-        t_s = pose.t_s
-        classes = [self._classes[i] for i in idx.tolist()]
+        # Pose2D.transform_to_base on floats (element-wise, the same numbers).
+        c, s = float(np.cos(pose.yaw_rad)), float(np.sin(pose.yaw_rad))
+        px, py, t_s = pose.x_m, pose.y_m, pose.t_s
+        rows = []
+        for i in idx:
+            dx, dy = cones[i][0] - px, cones[i][1] - py
+            rows.append((c * dx + s * dy, -s * dx + c * dy))
+        xy_base = np.array(rows)
+        classes = self._classes
         return [
             ConeDetection(
                 xy_base_m=xy,
                 score=1.0,
                 t_s=t_s,
                 range_m=math.hypot(bx, by),
-                cone_class=k,
-                class_prob=1.0 if k is not None else 0.0,
+                cone_class=classes[i],
+                class_prob=1.0 if classes[i] is not None else 0.0,
             )
-            for xy, (bx, by), k in zip(xy_base, xy_base.tolist(), classes, strict=True)
+            for xy, (bx, by), i in zip(xy_base, rows, idx, strict=True)
         ]
 
 

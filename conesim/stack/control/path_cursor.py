@@ -51,10 +51,11 @@ class PathCursor:
         off = rel - t[:, None] * d
         k = int(np.argmin(np.einsum("ij,ij->i", off, off)))
         j = lo + k
-        s0, s1 = float(self.s_m[j]), float(self.s_m[j + 1])
-        ox, oy = float(off[k, 0]), float(off[k, 1])
-        cross = float(d[k, 0]) * oy - float(d[k, 1]) * ox
-        return j, s0 + float(t[k]) * (s1 - s0), math.copysign(math.hypot(ox, oy), cross)
+        s0, s1 = self.s_m[j : j + 2].tolist()
+        ox, oy = off[k].tolist()
+        dx, dy = d[k].tolist()
+        cross = dx * oy - dy * ox
+        return j, s0 + t.item(k) * (s1 - s0), math.copysign(math.hypot(ox, oy), cross)
 
     def tangent_yaw_rad(self, j: int) -> float:
         """The heading (rad, ``map``) of segment ``j``."""

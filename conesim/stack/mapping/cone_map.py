@@ -53,6 +53,9 @@ class ConeMapConfig(BaseModel):
     follow_moved_cones: bool = False
 
 
+_CLASS_INDEX = {c: k for k, c in enumerate(CONE_CLASSES)}
+
+
 def transform_detections(pose: Pose2D, xy_base_m: np.ndarray) -> np.ndarray:
     """Transforms detected cone positions from ``base`` to ``map``.
 
@@ -69,7 +72,7 @@ def transform_detections(pose: Pose2D, xy_base_m: np.ndarray) -> np.ndarray:
 def detection_classes(detections: Sequence[ConeDetection]) -> np.ndarray:
     """(N,) int64 index of each detection's class in :data:`~conesim.msgs.CONE_CLASSES`,
     -1 for a detection without one."""
-    index = {c: k for k, c in enumerate(CONE_CLASSES)}
+    index = _CLASS_INDEX
     return np.array([index.get(d.cone_class, -1) for d in detections], dtype=np.int64)
 
 
