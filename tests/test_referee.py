@@ -3,10 +3,14 @@ cone, passes one cleanly and never reaches a third."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
+
 from conesim.loop import ClosedLoop
-from conesim.msgs import VehicleCommand
+from conesim.msgs import Path2D, Pose2D, VehicleCommand
+from conesim.referee import Referee
 from conesim.scenario import load_scenario
 
 
@@ -35,3 +39,49 @@ def test_period_news_sum_to_the_run_metrics(tmp_path: Path) -> None:
     assert not m["success"]
     # The same news through the env's reward path: the referee is the only judge.
     assert loop.referee.hit.sum() == hits
+
+
+def test_float_pass_watch_decides_as_the_array_one() -> None:
+    # A slalom's ten cones take the float path; the same referee with its previous x
+    # as an array takes the numpy one. Random poses near the cones, and poses that put
+    # a cone exactly level with the middle of the car (x = 0: the sign BLAS's fused
+    # dot and the float sum could disagree on), must give the same news and state.
+    scenario, path = load_scenario("slalom_10")
+    loop = ClosedLoop(scenario, path, seed=0)
+    floats = Referee(loop.world)
+    arrays = Referee(loop.world)
+    assert isinstance(floats._cone_x_prev_m, list)
+    arrays._cone_x_prev_m = np.asarray(arrays._cone_x_prev_m)
+    cones = floats.initial_cones_xyz_m[:, :2]
+    rng = np.random.default_rng(0)
+    plan = Path2D()
+    for k in range(4000):
+        i = int(rng.integers(len(cones)))
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        c, s = math.cos(yaw), math.sin(yaw)
+        if k % 3 == 0:  # the cone exactly x_ref ahead along the heading: x = 0 or nearly
+            ahead, side = floats.x_ref_m, float(rng.uniform(-5.0, 5.0))
+        else:
+            ahead, side = float(rng.uniform(-3.0, 3.0)), float(rng.uniform(-8.0, 8.0))
+        x = float(cones[i, 0]) - c * ahead + s * side
+        y = float(cones[i, 1]) - s * ahead - c * side
+        pose = Pose2D(x, y, yaw, 0.0)
+        assert floats._watch_passes(plan, pose) == arrays._watch_passes(plan, pose)
+        np.testing.assert_array_equal(floats.side_passed, arrays.side_passed)
+        np.testing.assert_array_equal(
+            np.asarray(floats._cone_x_prev_m) > 0, arrays._cone_x_prev_m > 0
+        )
+        if (floats.side_passed != 0).all():  # start over, so crossings keep coming
+            floats.side_passed[:] = arrays.side_passed[:] = 0
+
+
+def test_counts_follow_the_arrays() -> None:
+    scenario, path = load_scenario("slalom_2")
+    loop = ClosedLoop(scenario, path, seed=0)
+    while loop.world.data.time < 12.0 and not loop.done:
+        loop.control_step()
+        ref = loop.referee
+        assert ref.n_hit == int(ref.hit.sum())
+        assert ref.n_passed == int(np.count_nonzero(ref.side_passed))
+        assert ref.n_wrong_side == int(ref.wrong_side.sum())
+    assert loop.referee.n_passed > 0

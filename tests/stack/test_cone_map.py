@@ -10,6 +10,7 @@ from conesim.msgs import ConeDetection, Pose2D
 from conesim.stack.mapping.cone_map import (
     ConeMap,
     ConeMapConfig,
+    _detections_to_map,
     associate_new,
     transform_detections,
 )
@@ -149,3 +150,14 @@ def test_following_leaves_a_still_cone_map_unchanged() -> None:
         for m in maps:
             m.add(pose, dets)
     np.testing.assert_array_equal(maps[0].cones_xy_map_m, maps[1].cones_xy_map_m)
+
+
+def test_batch_to_map_on_floats_is_the_array_transform() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        pose = Pose2D(*rng.normal(0.0, 50.0, 2).tolist(), float(rng.uniform(-4.0, 4.0)))
+        xy = rng.normal(0.0, 20.0, (int(rng.integers(1, 12)), 2))
+        dets = [ConeDetection(xy_base_m=row, score=1.0, t_s=0.0) for row in xy]
+        np.testing.assert_array_equal(
+            _detections_to_map(pose, dets), transform_detections(pose, xy)
+        )

@@ -69,11 +69,30 @@ def transform_detections(pose: Pose2D, xy_base_m: np.ndarray) -> np.ndarray:
     return pose.transform_to_map(np.asarray(xy_base_m, dtype=np.float64).reshape(-1, 2))
 
 
+def _detections_to_map(pose: Pose2D, detections: Sequence[ConeDetection]) -> np.ndarray:
+    """(N, 2) the detections' positions in ``map``: :func:`transform_detections` on
+    floats for a batch's few cones (the same element-wise operations in the same order,
+    so the same numbers, without numpy's cost per call)."""
+    c, s = float(np.cos(pose.yaw_rad)), float(np.sin(pose.yaw_rad))
+    x, y = float(pose.x_m), float(pose.y_m)
+    rows = []
+    for d in detections:
+        bx, by = float(d.xy_base_m[0]), float(d.xy_base_m[1])
+        rows.append((x + c * bx - s * by, y + s * bx + c * by))
+    return np.array(rows, dtype=np.float64).reshape(-1, 2)
+
+
 def detection_classes(detections: Sequence[ConeDetection]) -> np.ndarray:
     """(N,) int64 index of each detection's class in :data:`~conesim.msgs.CONE_CLASSES`,
     -1 for a detection without one."""
     index = _CLASS_INDEX
     return np.array([index.get(d.cone_class, -1) for d in detections], dtype=np.int64)
+
+
+def _any_classed(detections: Sequence[ConeDetection]) -> bool:
+    """Whether a detection carries a class of :data:`~conesim.msgs.CONE_CLASSES` (one
+    that votes)."""
+    return any(d.cone_class in _CLASS_INDEX for d in detections)
 
 
 def associate_new(
@@ -95,14 +114,15 @@ def associate_new(
     """
     mapped = np.asarray(cones_xy_map_m, dtype=np.float64).reshape(-1, 2)
     candidates = np.asarray(candidates_xy_map_m, dtype=np.float64).reshape(-1, 2)
-    is_new = np.ones(len(candidates), dtype=bool)
     if len(mapped) and len(candidates):
         # Against the map at once (the usual case: every candidate a known cone) ...
         rel = candidates[:, None, :] - mapped[None, :, :]
         is_new = np.hypot(rel[..., 0], rel[..., 1]).min(axis=1) > radius_m
+    else:
+        is_new = np.ones(len(candidates), dtype=bool)
     # ... then the rest in detection order against the batch's earlier new cones.
     accepted: list[np.ndarray] = []
-    for i in np.flatnonzero(is_new):
+    for i in np.flatnonzero(is_new).tolist():
         xy = candidates[i]
         if accepted and np.min(np.hypot(*(np.array(accepted) - xy).T)) <= radius_m:
             is_new[i] = False
@@ -150,18 +170,18 @@ class ConeMap:
         self.classes_changed = False
         if len(detections) == 0:
             return none
-        xy_base_m = np.array([d.xy_base_m[:2] for d in detections], dtype=np.float64)
-        xy_map_m = transform_detections(pose, xy_base_m)
+        xy_map_m = _detections_to_map(pose, detections)
         radius_m = self.config.association_radius_m
         is_new = associate_new(self._xy_map_m, xy_map_m, radius_m)
         if self.config.follow_moved_cones and len(self._xy_map_m):
             is_new &= associate_new(self._last_seen_xy_map_m, xy_map_m, radius_m)
             self._follow(xy_map_m[~is_new])
         new = np.flatnonzero(is_new)
-        classes = detection_classes(detections)
         if len(new) == 0:  # the usual case: every detection a known cone
-            self._vote(xy_map_m, classes, detections, is_new)
+            if _any_classed(detections):  # (no class: no vote, nothing to do)
+                self._vote(xy_map_m, detection_classes(detections), detections, is_new)
             return none
+        classes = detection_classes(detections)
         first_index = len(self._xy_map_m)
         self._last_added_from = new
         self._xy_map_m = np.vstack([self._xy_map_m, xy_map_m[new]])
