@@ -12,7 +12,8 @@ reported separately) and prints a table per configuration:
 - ``full / direct``: the full perception stack (LiDAR + camera + classifier), if this
   checkout has it; otherwise the row says why it is missing.
 
-Target: >= 1,000 steps/s with ground-truth perception. The machine's other load
+Target (issue 16): >= 2,000 steps/s with ground-truth perception, >= 300 with the full
+stack. The machine's other load
 shows in wall time; the CPU-time column (``time.process_time``) is the rate this process
 got per second of its own CPU.
 
