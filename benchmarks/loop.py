@@ -203,14 +203,14 @@ def loop_tables(results: dict, scenarios: list[str], rounds: int, duration_s: fl
 
 def lidar_tables(lidar: dict) -> list:
     """One rich table per scene: each caster's wall and CPU ms per scan and their ratio to
-    the bare Embree casts (the names wrap, the numbers do not)."""
+    the bare embreex casts (the names wrap, the numbers do not)."""
     from rich.table import Table
 
     tables = []
     for scene, rows in lidar.items():
         t = Table(
             title=f"LiDAR, {scene}: one 10 Hz scan (28,800 rays), median of {REPEATS}",
-            caption="/ bare: the ratio to the bare Embree casts",
+            caption="/ bare: the ratio to the bare embreex casts",
         )
         t.add_column("caster", ratio=1)
         for head in ("wall ms", "/ bare", "CPU ms", "/ bare"):

@@ -17,10 +17,11 @@ STAGES = (
     "perception.classify", "perception.crops", "physics", "planning",
 )  # fmt: skip
 CASTERS = (
-    "scan, embree backend",
+    "scan, embree backend, 2 threads",
+    "scan, embree backend, 1 thread",
     "scan, mujoco backend",
     "bare mj_multiRay, 50 per-tick calls",
-    "bare Embree casts (float32 first hits)",
+    "bare embreex casts (float32 first hits)",
 )
 
 
