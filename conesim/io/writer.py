@@ -10,14 +10,19 @@ from __future__ import annotations
 
 import queue
 import shutil
+import struct
 import threading
 import time
+from collections import defaultdict
 from collections.abc import Callable
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
 from conesim.io import ros
 
@@ -43,6 +48,188 @@ TOPICS = {
 }
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 _SUFFIX = {"mcap": ".mcap", "sqlite3": ".db3"}
+
+
+#: an MCAP Message record's opcode, length, channel id, sequence, log and publish time
+_MESSAGE = struct.Struct("<BQHIQQ")
+#: a Chunk record's opcode, length, start and end time, records' size and CRC (0: none)
+_CHUNK = struct.Struct("<BQQQQI")
+#: an MCAP chunk is closed once it holds more than this (rosbags' size)
+CHUNK_BYTES = 2**20
+
+
+class _FileThread:
+    """A file written on its own thread: :meth:`write` queues the bytes (a large buffer
+    as it is, without a copy: a bytearray must not change afterwards; small ones
+    gathered) and
+    :meth:`tell` counts them, so the run never waits for the disk (which, on a shared
+    machine, took 0.04-0.5 s for the 71 MB of a 28 s run's chunks). Up to
+    :data:`QUEUE_SIZE` buffers wait before :meth:`write` blocks.
+
+    Raises (on a later :meth:`write` or :meth:`close`):
+        OSError: the thread's write failed.
+    """
+
+    QUEUE_SIZE = 16
+    #: small writes are gathered up to this many bytes
+    GATHER = 1 << 16
+
+    def __init__(self, f: Any) -> None:
+        self._f = f
+        self._pos = f.tell()
+        self._small = bytearray()
+        self._queue: queue.Queue = queue.Queue(self.QUEUE_SIZE)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="bag-file", daemon=True)
+        self._thread.start()
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        if self._error is not None:
+            raise self._error
+        if isinstance(data, memoryview):  # rosbags' records: views of its own buffers
+            data = data.tobytes()
+        n = len(data)
+        if n < self.GATHER:
+            self._small += data
+            if len(self._small) >= self.GATHER:
+                self._put_small()
+        else:
+            self._put_small()
+            self._queue.put(data)
+        self._pos += n
+        return n
+
+    def _put_small(self) -> None:
+        if self._small:
+            self._queue.put(bytes(self._small))
+            self._small.clear()
+
+    def tell(self) -> int:
+        return self._pos
+
+    def _work(self) -> None:
+        while (data := self._queue.get()) is not None:
+            if self._error is None:
+                try:
+                    self._f.write(data)
+                except BaseException as e:  # kept for the caller
+                    self._error = e
+
+    def close(self) -> None:
+        """Writes what is queued (through SIGINT / SIGTERM too) and closes the file."""
+        self._put_small()
+        _uninterrupted(lambda: self._queue.put(None))
+        _uninterrupted(self._thread.join)
+        self._f.close()
+        if self._error is not None:
+            raise self._error
+
+
+class _Parts:
+    """A chunk's records as the buffers written, not copied into one (bytes-like; a
+    bytearray must not change afterwards; a memoryview is copied)."""
+
+    def __init__(self) -> None:
+        self.parts: list[bytes | bytearray] = []
+        self._n = 0
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        if isinstance(data, memoryview):  # rosbags' records: views of its own buffers
+            data = data.tobytes()
+        self.parts.append(data)
+        self._n += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self._n
+
+    def getvalue(self) -> bytes:
+        return b"".join(self.parts)
+
+
+def _new_chunk() -> PendingChunk:
+    return PendingChunk(2**63 - 1, 0, _Parts(), defaultdict(list))  # type: ignore[arg-type]
+
+
+class _Mcap(McapWriter):
+    """rosbags' MCAP storage writer with a shorter path per message (~1 us instead of
+    ~4.8 us for a 300-byte message), a chunk's records handed to the file as written
+    instead of copied three times, and the file written on its own thread
+    (:class:`_FileThread`): the same bytes (tested against rosbags')."""
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)
+        self.bio = _FileThread(self.bio)
+        self.chunk = _new_chunk()
+
+    def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        cid = connection.id
+        self.channel_stats[cid] += 1
+        chunk = self.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        bio = chunk.bio
+        chunk.msgs[cid].append((timestamp, bio.tell()))
+        bio.write(_MESSAGE.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+        bio.write(data)
+        if bio.tell() > CHUNK_BYTES:
+            self.close_chunk()
+
+    def close_chunk(self) -> None:
+        chunk = self.chunk
+        size = chunk.bio.tell()
+        comp = self.compression.encode()
+        chunk_start = self.bio.tell()
+        parts = chunk.bio.parts
+        if self.compression:
+            parts = [self.compressor(chunk.bio.getvalue())]
+        n = sum(len(x) for x in parts)
+        head = _CHUNK.pack(
+            0x06, 40 + len(comp) + n, chunk.message_start_time, chunk.message_end_time, size, 0
+        )
+        self.bio.write(head + struct.pack("<I", len(comp)) + comp + struct.pack("<Q", n))
+        for part in parts:
+            self.bio.write(part)
+        chunk_end = self.bio.tell()
+        offsets = []
+        for cid, msgs in chunk.msgs.items():
+            offsets.append((cid, self.bio.tell()))
+            index = np.array(msgs, dtype="<u8").tobytes()
+            self.bio.write(struct.pack("<BQHI", 0x07, 6 + len(index), cid, len(index)) + index)
+        rec = BytesIO()
+        start, end = chunk.message_start_time, chunk.message_end_time
+        rec.write(
+            struct.pack(
+                "<QQQQI", start, end, chunk_start, chunk_end - chunk_start, 10 * len(offsets)
+            )
+        )
+        for cid, offset in offsets:
+            rec.write(struct.pack("<HQ", cid, offset))
+        rec.write(struct.pack("<QI", self.bio.tell() - chunk_end, len(comp)) + comp)
+        rec.write(struct.pack("<QQ", n, size))
+        self.chunks.append(rec)
+        self.chunk = _new_chunk()
+
+
+class _Writer(Writer):
+    """rosbags' writer with :class:`_Mcap` for MCAP storage, and :meth:`write` without
+    the checks :class:`BagWriter` makes once per connection (~1 us instead of ~2 us)."""
+
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _Mcap}
+
+    def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
+        self.storage.write(connection, timestamp, data)
+        self.counts[connection.id] += 1
+        if timestamp < self.min_timestamp:
+            self.min_timestamp = timestamp
+        if timestamp > self.max_timestamp:
+            self.max_timestamp = timestamp
 
 
 def storage_for(path: Path, storage: str | None) -> str:
@@ -142,7 +329,7 @@ class BagWriter:
             raise self._error
 
     def _open(self) -> None:
-        self._writer = Writer(self._dir, version=9, storage_plugin=STORAGES[self.storage])
+        self._writer = _Writer(self._dir, version=9, storage_plugin=STORAGES[self.storage])
         if self._compression:
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
@@ -179,7 +366,7 @@ class BagWriter:
     def _write(self, topic: str, t_s: float, build: Callable[..., Any], args: tuple) -> None:
         t0 = time.perf_counter()
         msg = build(*args)
-        data = msg if isinstance(msg, bytes | memoryview) else _serialize(msg, topic)
+        data = msg if isinstance(msg, bytes | bytearray | memoryview) else _serialize(msg, topic)
         conn = self._conns.get(topic)
         if conn is None:
             conn = self._writer.add_connection(topic, TOPICS[topic], typestore=ros.typestore())
