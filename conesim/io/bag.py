@@ -98,6 +98,8 @@ class BagRecorder:
             "/ground_truth/odom": cdr.odometry_template("map", "base_link"),
             "/tf": cdr.tf_template("odom", "base_link"),
             "/cmd": cdr.ackermann_template(),
+            "/vehicle/wheel_odometry": cdr.joint_state_template(),
+            "/gnss/fix": cdr.navsat_template(),
         }
         a = loop.autonomy
         self._inner_tap = a.tap
@@ -148,19 +150,19 @@ class BagRecorder:
                 )
         elif isinstance(msg, WheelOdometry):
             if self.on("/vehicle/wheel_odometry"):
-                self.writer.submit(
-                    "/vehicle/wheel_odometry",
-                    now,
-                    ros.wheel_odometry,
-                    msg.t_s,
-                    msg.speed_mps,
-                    msg.steer_rad,
-                )
+                ns = ros.to_ns(msg.t_s)
+                vals = {
+                    "sec": ns // 1_000_000_000,
+                    "nanosec": ns % 1_000_000_000,
+                    "steer": msg.steer_rad,
+                    "speed": msg.speed_mps,
+                }
+                tpl = self._tpl["/vehicle/wheel_odometry"]
+                self.writer.submit("/vehicle/wheel_odometry", now, cdr.fill, tpl, vals)
         elif isinstance(msg, GnssFix):
             if self.on("/gnss/fix"):
-                self.writer.submit(
-                    "/gnss/fix", now, ros.navsat_fix, msg.t_s, msg.x_m, msg.y_m, msg.std_m
-                )
+                vals = cdr.navsat_values(msg.t_s, msg.x_m, msg.y_m, msg.std_m)
+                self.writer.submit("/gnss/fix", now, cdr.fill, self._tpl["/gnss/fix"], vals)
         elif isinstance(msg, PoseMeasurement):
             vio = "vio" in self._loop.autonomy.inputs
             topic = "/vio/odom" if vio else "/ground_truth/odom"

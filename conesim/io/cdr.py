@@ -28,26 +28,34 @@ class CdrTemplate:
         build: makes the message from keyword values (one per field).
         fields: ``name -> struct code`` (``d`` float64, ``f`` float32, ``i`` int32,
             ``I`` uint32) of every keyword ``build`` takes.
+        times: how often a field's value is in the message, where not once.
 
     Raises:
-        ValueError: a sentinel's bytes are not found exactly once (the field does not
-            reach the wire as one value).
+        ValueError: a sentinel's bytes are not found exactly ``times`` (1) times (the
+            field does not reach the wire as that many values).
     """
 
-    def __init__(self, typename: str, build: Callable[..., Any], fields: dict[str, str]) -> None:
-        sentinels = {
-            name: (0x5EC0_0000 + i if code in "iI" else 1357.0 + 0.015625 * (i + 1))
-            for i, (name, code) in enumerate(fields.items())
-        }
+    def __init__(
+        self,
+        typename: str,
+        build: Callable[..., Any],
+        fields: dict[str, str],
+        times: dict[str, int] | None = None,
+    ) -> None:
+        sentinels = _sentinels(fields, 0)
         data = bytes(ros.typestore().serialize_cdr(build(**sentinels), typename))
         self._template = data
         self._slots: list[tuple[str, int, struct.Struct]] = []
         for name, code in fields.items():
             st = struct.Struct("<" + code)
             needle = st.pack(sentinels[name])
-            if data.count(needle) != 1:
-                raise ValueError(f"{typename}: field {name} not found once in the template")
-            self._slots.append((name, data.index(needle), st))
+            want = (times or {}).get(name, 1)
+            if data.count(needle) != want:
+                raise ValueError(f"{typename}: field {name} not found {want} times in the template")
+            off = -1
+            for _ in range(want):
+                off = data.index(needle, off + 1)
+                self._slots.append((name, off, st))
 
     def fill(self, **values: float) -> bytes:
         """The serialised message with ``values``."""
@@ -105,6 +113,48 @@ def ackermann_template() -> CdrTemplate:
     return CdrTemplate("ackermann_msgs/msg/AckermannDriveStamped", build, fields)
 
 
+def joint_state_template() -> CdrTemplate:
+    """``sensor_msgs/JointState`` of :func:`conesim.io.ros.wheel_odometry`: stamp,
+    steering angle, wheel speed."""
+
+    def build(sec, nanosec, steer, speed):
+        msg = ros.wheel_odometry(0.0, speed, steer)
+        msg.header.stamp = _time(sec, nanosec)
+        return msg
+
+    fields = {"sec": "i", "nanosec": "I", "steer": "d", "speed": "d"}
+    return CdrTemplate("sensor_msgs/msg/JointState", build, fields)
+
+
+def navsat_template(frame_id: str = "gnss") -> CdrTemplate:
+    """``sensor_msgs/NavSatFix`` of :func:`conesim.io.ros.navsat_fix` (values:
+    :func:`navsat_values`)."""
+
+    def build(sec, nanosec, lat, lon, var_xy, var_z):
+        msg = ros.navsat_fix(0.0, 0.0, 0.0, 1.0, frame_id)
+        msg.header.stamp = _time(sec, nanosec)
+        msg.latitude, msg.longitude = lat, lon
+        msg.position_covariance = np.diag([var_xy, var_xy, var_z]).reshape(9)
+        return msg
+
+    fields = {"sec": "i", "nanosec": "I", "lat": "d", "lon": "d", "var_xy": "d", "var_z": "d"}
+    return CdrTemplate("sensor_msgs/msg/NavSatFix", build, fields, times={"var_xy": 2})
+
+
+def navsat_values(t_s: float, x_m: float, y_m: float, std_m: float) -> dict[str, float]:
+    """The keywords of :func:`navsat_template` for a fix at ``x_m, y_m`` (``map``)."""
+    ns = ros.to_ns(t_s)
+    lat, lon = ros.xy_to_latlon(x_m, y_m)
+    return {
+        "sec": ns // 1_000_000_000,
+        "nanosec": ns % 1_000_000_000,
+        "lat": lat,
+        "lon": lon,
+        "var_xy": std_m**2,
+        "var_z": (2.0 * std_m) ** 2,
+    }
+
+
 @lru_cache(maxsize=4)
 def _cloud_template(frame_id: str) -> CdrTemplate:
     def build(sec, nanosec, width, row_step):
@@ -117,20 +167,27 @@ def _cloud_template(frame_id: str) -> CdrTemplate:
     return CdrTemplate("sensor_msgs/msg/PointCloud2", build, fields)
 
 
-def cloud_cdr(xyz_m, intensity, ring, t_s, frame_id: str = "velodyne") -> bytes:
+def cloud_cdr(xyz_m, intensity, ring, t_s, frame_id: str = "velodyne") -> bytearray:
     """:func:`conesim.io.ros.cloud_msg` serialised (the same bytes): the template of an
     empty cloud, whose last fields are the data's length (uint32 0) and ``is_dense``,
-    with the points put in between."""
-    t0, pts = ros.cloud_points(xyz_m, intensity, ring, t_s)
+    with the points filled in between, in place."""
+    t0 = ros.cloud_stamp_s(t_s)
+    n = len(xyz_m)
+    nbytes = n * ros.VELODYNE_DTYPE.itemsize
     ns = ros.to_ns(t0)
     head = _cloud_template(frame_id).fill(
-        sec=ns // 1_000_000_000,
-        nanosec=ns % 1_000_000_000,
-        width=len(pts),
-        row_step=pts.nbytes,
+        sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000, width=n, row_step=nbytes
     )
     assert head[-5:] == b"\0\0\0\0\x01", "PointCloud2 no longer ends in data, is_dense"
-    return head[:-5] + struct.pack("<I", pts.nbytes) + pts.tobytes() + head[-1:]
+    k = len(head) - 5
+    out = bytearray(k + 4 + nbytes + 1)
+    out[:k] = head[:k]
+    struct.pack_into("<I", out, k, nbytes)
+    out[-1] = head[-1]
+    pts = np.frombuffer(out, ros.VELODYNE_DTYPE, count=n, offset=k + 4)
+    ros.fill_points(pts, t0, xyz_m, intensity, ring, t_s)
+    del pts  # the buffer is exported while a view lives
+    return out
 
 
 def pose_values(t_s: float, x_m: float, y_m: float, yaw_rad: float) -> dict[str, float]:

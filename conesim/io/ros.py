@@ -212,15 +212,24 @@ def cloud_msg(xyz_m, intensity, ring, t_s, frame_id: str = "velodyne"):
 def cloud_points(xyz_m, intensity, ring, t_s) -> tuple[float, np.ndarray]:
     """The header stamp (the first firing, whole ns) and the :data:`VELODYNE_DTYPE`
     points of :func:`cloud_msg`."""
-    n = len(xyz_m)
-    t0 = float(np.min(t_s)) if n else 0.0
-    t0 = to_ns(t0) * 1e-9
-    pts = np.empty(n, dtype=VELODYNE_DTYPE)
+    t0 = cloud_stamp_s(t_s)
+    return t0, fill_points(
+        np.empty(len(xyz_m), dtype=VELODYNE_DTYPE), t0, xyz_m, intensity, ring, t_s
+    )
+
+
+def cloud_stamp_s(t_s) -> float:
+    """The header stamp of a scan fired at ``t_s``: its first firing, in whole ns."""
+    return to_ns(float(np.min(t_s))) * 1e-9 if len(t_s) else 0.0
+
+
+def fill_points(pts: np.ndarray, t0: float, xyz_m, intensity, ring, t_s) -> np.ndarray:
+    """``pts`` (:data:`VELODYNE_DTYPE`, one a point) filled; returns it."""
     pts["x"], pts["y"], pts["z"] = xyz_m[:, 0], xyz_m[:, 1], xyz_m[:, 2]
     pts["intensity"] = intensity
     pts["ring"] = ring
     pts["time"] = np.asarray(t_s, dtype=np.float64) - t0
-    return t0, pts
+    return pts
 
 
 def cloud_fields(msg) -> dict[str, tuple[int, np.dtype]]:

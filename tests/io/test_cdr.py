@@ -34,3 +34,20 @@ def test_templates_match_rosbags_byte_for_byte():
         ref = ts.serialize_cdr(ros.ackermann(t_s, x, v), "ackermann_msgs/msg/AckermannDriveStamped")
         sec, ns = vals["sec"], vals["nanosec"]
         assert ack.fill(sec=sec, nanosec=ns, steer=x, speed=v) == bytes(ref)
+
+
+def test_sensor_templates_match_rosbags_byte_for_byte():
+    ts = ros.typestore()
+    joints, fix = cdr.joint_state_template(), cdr.navsat_template()
+    rng = np.random.default_rng(2)
+    for _ in range(200):
+        t_s, speed, steer = rng.uniform(0, 3000), rng.normal(scale=10), rng.normal(scale=0.4)
+        ns = ros.to_ns(t_s)
+        got = joints.fill(
+            sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000, steer=steer, speed=speed
+        )
+        ref = ts.serialize_cdr(ros.wheel_odometry(t_s, speed, steer), "sensor_msgs/msg/JointState")
+        assert got == bytes(ref)
+        x, y, std = *rng.normal(scale=500, size=2), rng.uniform(0.01, 5)
+        ref = ts.serialize_cdr(ros.navsat_fix(t_s, x, y, std), "sensor_msgs/msg/NavSatFix")
+        assert fix.fill(**cdr.navsat_values(t_s, x, y, std)) == bytes(ref)
