@@ -290,8 +290,30 @@ def camera_info(t_s: float, frame_id: str, K: np.ndarray, width_px: int, height_
 
 def image_msg(t_s: float, frame_id: str, rgb: np.ndarray, fmt: str, jpeg_quality: int = 85):
     """An RGB image as ``CompressedImage`` (``jpeg``/``png``) or raw ``Image`` (rgb8)."""
+    return image_msg_encoded(t_s, frame_id, rgb, fmt, encode_image(rgb, fmt, jpeg_quality))
+
+
+def encode_image(rgb: np.ndarray, fmt: str, jpeg_quality: int = 85) -> np.ndarray | None:
+    """The ``jpeg`` or ``png`` bytes (uint8) of an RGB image (None for ``raw``)."""
     import cv2
 
+    if fmt == "raw":
+        return None
+    params = (
+        [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+        if fmt == "jpeg"
+        else [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    )
+    ok, buf = cv2.imencode("." + fmt, rgb[:, :, ::-1], params)
+    if not ok:
+        raise RuntimeError(f"cannot encode a {fmt} image")
+    return buf.reshape(-1)
+
+
+def image_msg_encoded(
+    t_s: float, frame_id: str, rgb: np.ndarray, fmt: str, encoded: np.ndarray | None
+):
+    """:func:`image_msg` of an image :func:`encode_image` encoded."""
     if fmt == "raw":
         h, w = rgb.shape[:2]
         return T("sensor_msgs/msg/Image")(
@@ -303,16 +325,8 @@ def image_msg(t_s: float, frame_id: str, rgb: np.ndarray, fmt: str, jpeg_quality
             step=3 * w,
             data=np.ascontiguousarray(rgb).reshape(-1),
         )
-    params = (
-        [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
-        if fmt == "jpeg"
-        else [cv2.IMWRITE_PNG_COMPRESSION, 1]
-    )
-    ok, buf = cv2.imencode("." + fmt, rgb[:, :, ::-1], params)
-    if not ok:
-        raise RuntimeError(f"cannot encode a {fmt} image")
     return T("sensor_msgs/msg/CompressedImage")(
-        header=header(t_s, frame_id), format=fmt, data=buf.reshape(-1)
+        header=header(t_s, frame_id), format=fmt, data=encoded
     )
 
 

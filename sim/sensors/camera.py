@@ -33,13 +33,23 @@ as three crops), smoothed with ``exposure_smoothing`` per metering);
 full frames and crops use the same gain. Image noise is Gaussian (``noise_std`` grey
 levels) drawn once from the camera's rng into a noise pool; each image takes a window
 of the pool at a random offset (cheap: two saturating ``cv2`` adds on 1080p).
+
+A recorder's frame (:meth:`Camera.snapshot_async`) can be drawn on a thread of its own:
+MuJoCo and llvmpipe release the GIL while they render, so the run goes on meanwhile. The
+scene is taken at the call, into a second ``MjvScene``; the GL context moves to that
+thread and back (EGL only; other backends render at the call), and every other render
+waits for it first.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import sys
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from typing import Any
 
 import cv2
 import mujoco
@@ -186,6 +196,9 @@ class Camera:
         self._noise_neg: np.ndarray | None = None
         self._full_cache: tuple[float, np.ndarray] | None = None
         self._lut = np.arange(256, dtype=np.uint8)
+        self._snap_scene: mujoco.MjvScene | None = None
+        self._snap_pool: ThreadPoolExecutor | None = None
+        self._snap_pending: Future | None = None
         # The GL context now, not on the first crop: its setup (~0.25 s: llvmpipe
         # compiles its shaders, MuJoCo uploads every mesh and texture) is the camera's
         # construction, and a broken EGL setup fails here.
@@ -193,15 +206,23 @@ class Camera:
 
     # -- rendering ----------------------------------------------------------------------
     def _gl(self) -> _Gl:
+        self._wait_snapshot()  # the context is on the snapshot's thread until it is done
         if self._gl_state is None:
             self._gl_state = _Gl(self._world.model, self.width_px, self.height_px, self._cam_id)
         return self._gl_state
 
-    def _scene(self, width: int, height: int, window: tuple[int, int, int, int]) -> _Gl:
+    def _scene(
+        self,
+        width: int,
+        height: int,
+        window: tuple[int, int, int, int],
+        scene: mujoco.MjvScene | None = None,
+    ) -> _Gl:
         """The GL state with its scene updated to now, holding only the geoms whose
         bounding spheres touch the window's frustum (llvmpipe pays per drawn geom; MuJoCo
         does no frustum culling), to be drawn ``width x height``. Culling is off when a
-        light casts shadows (an object out of view can shadow the view)."""
+        light casts shadows (an object out of view can shadow the view). With ``scene``,
+        that scene is updated instead (and the GL state's size is left alone)."""
         gl = self._gl()
         m = self._world.model
         if self._cull:
@@ -212,10 +233,11 @@ class Camera:
         saved = m.geom_group[hidden].copy()
         m.geom_group[hidden] = _HIDDEN_GROUP
         try:
-            gl.update(self._world.data, self._vopt)
+            gl.update(self._world.data, self._vopt, scene)
         finally:
             m.geom_group[hidden] = saved
-        gl.size = (width, height)
+        if scene is None:
+            gl.size = (width, height)
         return gl
 
     def _outside(
@@ -354,6 +376,59 @@ class Camera:
         frame = self._frame(rgb, (0, 0, rgb.shape[1], rgb.shape[0]))
         return replace(frame, K=K, width_px=rgb.shape[1], height_px=rgb.shape[0])
 
+    def snapshot_async(
+        self, downscale: int = 1, then: Callable[[CameraFrame], Any] | None = None
+    ) -> Future:
+        """:meth:`snapshot` drawn on the camera's snapshot thread: the scene is taken now,
+        the frame drawn there while the caller goes on (the future's result:
+        ``then(frame)`` on that thread, or the frame). The same pixels as
+        :meth:`snapshot`. Other renders wait for it; on a GL backend other than EGL
+        (whose context cannot move between threads here) it is drawn now."""
+        gl = self._gl()  # waits for the last snapshot
+        full = (0, 0, self.width_px, self.height_px)
+        w, h = self.width_px // downscale, self.height_px // downscale
+        K = self.K.copy() if downscale == 1 else intrinsics(w, h, self.fovy_rad)
+        frame = replace(
+            self._frame(np.zeros((0, 0, 3), np.uint8), (0, 0, w, h)),
+            K=K,
+            width_px=w,
+            height_px=h,
+        )
+        lut = self._lut
+
+        def finish(raw: np.ndarray) -> Any:
+            out = replace(frame, rgb=cv2.LUT(np.ascontiguousarray(raw), lut))
+            return then(out) if then is not None else out
+
+        if not gl.can_release():
+            done: Future = Future()
+            snap = self.snapshot(downscale)
+            done.set_result(then(snap) if then is not None else snap)
+            return done
+        if self._snap_scene is None:
+            self._snap_scene = mujoco.MjvScene(self._world.model, maxgeom=10000)
+            self._snap_pool = ThreadPoolExecutor(1, thread_name_prefix="camera-snapshot")
+        scene = self._snap_scene
+        self._scene(w, h, full, scene)
+        gl.release()
+
+        def draw() -> Any:
+            try:
+                raw = gl.render(scene, (w, h))
+            finally:
+                gl.release()
+            return finish(raw)
+
+        assert self._snap_pool is not None
+        self._snap_pending = self._snap_pool.submit(draw)
+        return self._snap_pending
+
+    def _wait_snapshot(self) -> None:
+        """Waits for the snapshot thread's render (its error is the future's)."""
+        pending, self._snap_pending = self._snap_pending, None
+        if pending is not None:
+            pending.exception()
+
     def clip_box(self, box_px: np.ndarray) -> tuple[int, int, int, int]:
         """A box ``u0, v0, u1, v1`` clipped to the image (may be empty)."""
         u0, v0, u1, v1 = (int(x) for x in box_px)
@@ -444,7 +519,11 @@ class Camera:
         )
 
     def close(self) -> None:
-        """Frees the GL context."""
+        """Frees the GL context (after a pending snapshot)."""
+        self._wait_snapshot()
+        if self._snap_pool is not None:
+            self._snap_pool.shutdown()
+            self._snap_pool = None
         if self._gl_state is not None:
             self._gl_state.close()
             self._gl_state = None
@@ -484,24 +563,50 @@ class _Gl:
         self._cam.fixedcamid = cam_id
         self._pert = mujoco.MjvPerturb()
         self.size = (width, height)
+        self._released = False
 
-    def update(self, data: mujoco.MjData, opt: mujoco.MjvOption) -> None:
+    def update(
+        self, data: mujoco.MjData, opt: mujoco.MjvOption, scene: mujoco.MjvScene | None = None
+    ) -> None:
         mujoco.mjv_updateScene(
-            self._model, data, opt, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL, self.scene
+            self._model,
+            data,
+            opt,
+            self._pert,
+            self._cam,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            self.scene if scene is None else scene,
         )
 
-    def render(self) -> np.ndarray:
-        """RGB (h, w, 3) of the scene drawn in the viewport ``self.size``, top row first."""
+    def render(
+        self, scene: mujoco.MjvScene | None = None, size: tuple[int, int] | None = None
+    ) -> np.ndarray:
+        """RGB (h, w, 3) of ``scene`` (default: this state's) drawn in the viewport
+        ``size`` (default: ``self.size``), top row first."""
         if self.con is None:
             raise RuntimeError("camera: render after close")
         if self._gl is not None:
             self._gl.make_current()
-        w, h = self.size
+            self._released = False
+        w, h = size or self.size
         rect = mujoco.MjrRect(0, 0, w, h)
-        mujoco.mjr_render(rect, self.scene, self.con)
+        mujoco.mjr_render(rect, self.scene if scene is None else scene, self.con)
         buf = np.empty((h, w, 3), dtype=np.uint8)
         mujoco.mjr_readPixels(buf, None, rect, self.con)
         return buf[::-1]
+
+    def can_release(self) -> bool:
+        """Whether :meth:`release` can move the context to another thread (EGL)."""
+        return self._gl is not None and type(self._gl).__module__ == "mujoco.egl"
+
+    def release(self) -> None:
+        """Makes no context current on the calling thread (EGL), so that another thread
+        can make this one current."""
+        egl = sys.modules["mujoco.egl"]
+        egl.EGL.eglMakeCurrent(
+            egl.EGL_DISPLAY, egl.EGL.EGL_NO_SURFACE, egl.EGL.EGL_NO_SURFACE, egl.EGL.EGL_NO_CONTEXT
+        )
+        self._released = True
 
     def __del__(self) -> None:
         self.close()  # the MjrContext before its GL context
@@ -509,6 +614,8 @@ class _Gl:
     def close(self) -> None:
         # getattr: also from __del__ of an instance whose __init__ failed halfway
         if getattr(self, "con", None) is not None:
+            if getattr(self, "_released", False) and self._gl is not None:
+                self._gl.make_current()  # released by the snapshot thread
             self.con.free()
             self.con = None
         if getattr(self, "_gl", None) is not None:

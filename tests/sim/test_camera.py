@@ -144,3 +144,21 @@ def test_deterministic_per_seed_and_noise():
     finally:
         for cam in (a, b, c):
             cam.close()
+
+
+def test_snapshot_on_its_thread_is_the_snapshot(cone_camera):
+    world, cam = cone_camera
+    box = np.array([250, 120, 390, 300])
+    for downscale in (1, 2):
+        want, crop = cam.snapshot(downscale), cam.render_window_raw(box)
+        t_s = float(world.data.time)
+        fut = cam.snapshot_async(downscale, then=lambda f: (f, f.rgb.mean()))
+        world.data.time += 1.0  # the run goes on: the frame keeps the time it was taken
+        # another render waits for it, and gets the context back
+        np.testing.assert_array_equal(cam.render_window_raw(box), crop)
+        got, mean = fut.result()
+        world.data.time = t_s
+        np.testing.assert_array_equal(got.rgb, want.rgb)
+        np.testing.assert_array_equal(got.K, want.K)
+        assert (got.t_s, got.width_px, got.height_px) == (t_s, want.width_px, want.height_px)
+        assert mean == got.rgb.mean()
