@@ -11,9 +11,9 @@ thread), ``--rounds`` times, the order rotated every round. Then the last bag is
 - the bag's size (target: < 150 MB for 30 s of slalom_10) and its biggest topics;
 - the write overhead: per round, the wall (and CPU) time with the bag over the one
   without, and the median of those ratios (target: wall <= +15 %); the recorder's time
-  on the run's thread (rendering frames, serialising, writing: the default, as
-  ``conesim run --bag`` records); with ``--threaded``, also the recorder with its writer
-  thread (building, serialising and writing there) and that thread's time;
+  on the run's thread (rendering frames, serialising, writing, closing: the default, as
+  ``conesim run --bag`` records) and its medians by part; with ``--threaded``, also the
+  recorder with its writer thread (building, serialising and writing there) and that thread's time;
 - the replay's wall time against the closed loop's (target: replay at least as fast).
 """
 
@@ -88,6 +88,7 @@ def main() -> None:
                 if kind == "bag":
                     rec = r
                     row["busy"] = (r.busy_s, r.writer.busy_s)
+                    row["parts"] = _parts(r)
                 elif kind == "threaded":
                     row["busy_threaded"] = (r.busy_s, r.writer.busy_s)
                 elif kind == "plain":
@@ -116,6 +117,41 @@ def main() -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+#: the recorder's parts in the breakdown: topics of the writer's time, by what costs
+_PARTS = {
+    "scans (/velodyne_points)": ("/velodyne_points",),
+    "camera frames: messages (+ camera_info)": (
+        "/camera/image_raw/compressed",
+        "/camera/image_raw",
+        "/camera/camera_info",
+    ),
+    "50 Hz poses and commands (/odom, /tf, /ground_truth/odom, /cmd)": (
+        "/odom",
+        "/tf",
+        "/ground_truth/odom",
+        "/cmd",
+    ),
+    "markers, path (/cones/*, /ground_truth/cones, /path)": (
+        "/cones/detections",
+        "/cones/map",
+        "/ground_truth/cones",
+        "/path",
+    ),
+}
+
+
+def _parts(rec) -> dict[str, float]:
+    """The recorder's time on the run's thread (s) by part: the frames' (drawn and
+    encoded on the camera's snapshot thread), the writer's per topic group, the rest
+    (the other topics, the recorder's own work, attaching, the bag's close)."""
+    by_topic = rec.writer.busy_by_topic_s
+    out = {"camera frames: taking the scene, waiting for the frame": rec.camera_s}
+    for name, topics in _PARTS.items():
+        out[name] = sum(by_topic.get(t, 0.0) for t in topics)
+    out["the rest"] = rec.busy_s - sum(out.values())  # the writer ran inside busy_s
+    return out
+
+
 def _pct(x: float) -> str:
     return f"{100 * x:+.1f} %"
 
@@ -132,7 +168,7 @@ def table(args, size, rounds, replays, result, rec) -> None:
     bw, bc = med(r["bag"][0] for r in rounds), med(r["bag"][1] for r in rounds)
     wall = [r["bag"][0] / r["plain"][0] - 1 for r in rounds]
     cpu = [r["bag"][1] / r["plain"][1] - 1 for r in rounds]
-    main_s, writer_s = med(r["busy"][0] for r in rounds), med(r["busy"][1] for r in rounds)
+    main_s = med(r["busy"][0] for r in rounds)  # the writer's time is part of it
     threaded = [r["threaded"][0] / r["plain"][0] - 1 for r in rounds if "threaded" in r]
     rows = [
         ("bag size (MB)", f"{size / 1e6:.1f}", "< 150"),
@@ -149,8 +185,8 @@ def table(args, size, rounds, replays, result, rec) -> None:
             "",
         ),
         (
-            "recorder's time, all of it on the run's thread (s)",
-            f"{main_s + writer_s:.2f} ({100 * (main_s + writer_s) / pw:.1f} %)",
+            "recorder's time, all of it on the run's thread (s; % of the run without)",
+            f"{main_s:.2f} ({100 * main_s / pw:.1f} %)",
             "",
         ),
         *(
@@ -169,6 +205,8 @@ def table(args, size, rounds, replays, result, rec) -> None:
             else []
         ),
     ]
+    for name in rounds[0]["parts"]:
+        rows.append((f"  {name} (s)", f"{med(r['parts'][name] for r in rounds):.3f}", ""))
     for clock, (_, replay_s) in replays.items():
         rows.append(
             (

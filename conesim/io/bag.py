@@ -50,6 +50,11 @@ _GROUP = {
 }
 
 
+#: a camera frame is written this long (sim s) after it was taken, or earlier at the
+#: next frame or the close: meanwhile its snapshot thread draws and encodes it
+FRAME_WRITE_DELAY_S = 0.1
+
+
 class BagRecorder:
     """A loop observer that writes the run as a ROS 2 bag.
 
@@ -81,9 +86,13 @@ class BagRecorder:
         self._inner_tap = None
         self._cloud_stamp_s = None
         self._tpl: dict[str, cdr.CdrTemplate] = {}
-        #: wall time the run's own thread spent recording (s): rendering the frames and
-        #: handing messages to the writer (``writer.busy_s``: the writer's time)
+        self._pending_frame: tuple[float, Any] | None = None
+        #: wall time the run's own thread spent recording (s): rendering the frames,
+        #: handing messages to the writer (``writer.busy_s``: the writer's time, part of
+        #: this one unless the writer has its thread), attaching and closing
         self.busy_s = 0.0
+        #: of that, the camera frames' (s): taking the scene, waiting for the frame
+        self.camera_s = 0.0
 
     def on(self, topic: str) -> bool:
         return _GROUP.get(topic) in self.groups
@@ -91,6 +100,11 @@ class BagRecorder:
     # -- wiring ----------------------------------------------------------------------------
     def attach(self, loop: Any) -> None:
         """Taps ``loop.autonomy`` and writes the static part (config, /tf_static)."""
+        t0 = time.perf_counter()
+        self._attach(loop)
+        self.busy_s += time.perf_counter() - t0
+
+    def _attach(self, loop: Any) -> None:
         self._loop = loop
         self._tpl = {
             "/odom": cdr.odometry_template("odom", "base_link"),
@@ -183,6 +197,11 @@ class BagRecorder:
         loop, a = self._loop, self._loop.autonomy
         cfg = self.config
         if (
+            self._pending_frame is not None
+            and t_s >= self._pending_frame[0] + FRAME_WRITE_DELAY_S - 1e-9
+        ):
+            self._collect_frame()
+        if (
             loop.camera is not None
             and cfg.camera_rate_hz > 0
             and t_s >= self._next_cam_s - 1e-9
@@ -236,13 +255,36 @@ class BagRecorder:
             self._write_pose("/ground_truth/odom", t_s, t_s, g.x_m, g.y_m, g.yaw_rad, v)
 
     def _write_camera(self, t_s: float) -> None:
+        """Takes the frame: drawn and encoded on the camera's snapshot thread, written at
+        :meth:`_collect_frame`."""
+        self._collect_frame()
         cfg = self.config
-        frame = self._loop.camera.snapshot(cfg.camera_downscale)
+        t0 = time.perf_counter()
+        fut = self._loop.camera.snapshot_async(cfg.camera_downscale, then=self._encode)
+        self.camera_s += time.perf_counter() - t0
+        self._pending_frame = (t_s, fut)
+
+    def _encode(self, frame: Any) -> tuple[Any, Any]:
+        """On the snapshot thread: the frame and its JPEG / PNG bytes."""
+        cfg = self.config
+        return frame, ros.encode_image(frame.rgb, cfg.image_format, cfg.jpeg_quality)
+
+    def _collect_frame(self) -> None:
+        """Writes the frame taken last (waiting for it), at its time: at the first
+        command :data:`FRAME_WRITE_DELAY_S` after it, the next frame, or the bag's
+        close, so that the bag's bytes never depend on how fast the thread was."""
+        if self._pending_frame is None:
+            return
+        (t_s, fut), self._pending_frame = self._pending_frame, None
+        t0 = time.perf_counter()
+        frame, encoded = fut.result()
+        self.camera_s += time.perf_counter() - t0
+        cfg = self.config
         raw = cfg.image_format == "raw"
         topic = "/camera/image_raw" if raw else "/camera/image_raw/compressed"
         fid = self._cam_frame_id
         self.writer.submit(
-            topic, t_s, ros.image_msg, t_s, fid, frame.rgb, cfg.image_format, cfg.jpeg_quality
+            topic, t_s, ros.image_msg_encoded, t_s, fid, frame.rgb, cfg.image_format, encoded
         )
         self.writer.submit(
             "/camera/camera_info",
@@ -315,7 +357,15 @@ class BagRecorder:
         """Finishes the bag; returns its path."""
         if self._loop is not None and self._loop.autonomy.tap == self._tap:
             self._loop.autonomy.tap = self._inner_tap
-        return self.writer.close()
+        t0 = time.perf_counter()
+        try:
+            try:
+                self._collect_frame()
+            finally:  # the bag is finished even if the last frame failed
+                path = self.writer.close()
+        finally:
+            self.busy_s += time.perf_counter() - t0
+        return path
 
 
 def _T_base_from_lidar(loop: Any) -> np.ndarray | None:

@@ -307,8 +307,9 @@ class BagWriter:
         self._conns: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self.bytes: dict[str, int] = {}
-        #: wall time the writer spent building, serialising and writing (s)
+        #: wall time the writer spent building, serialising and writing (s), and per topic
         self.busy_s = 0.0
+        self.busy_by_topic_s: dict[str, float] = {}
         self.closed = False
         self._error: BaseException | None = None
         self._queue: queue.Queue | None = None
@@ -374,7 +375,9 @@ class BagWriter:
         self._writer.write(conn, ros.to_ns(t_s), data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.bytes[topic] = self.bytes.get(topic, 0) + len(data)
-        self.busy_s += time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        self.busy_s += dt
+        self.busy_by_topic_s[topic] = self.busy_by_topic_s.get(topic, 0.0) + dt
 
     def _work(self, opened: threading.Event) -> None:
         """The writer thread: opens the storage, writes batches in order until None,
