@@ -10,10 +10,12 @@ thread), ``--rounds`` times, the order rotated every round. Then the last bag is
 
 - the bag's size (target: < 150 MB for 30 s of slalom_10) and its biggest topics;
 - the write overhead: per round, the wall (and CPU) time with the bag over the one
-  without, and the median of those ratios (target: wall <= +15 %); the recorder's time
-  on the run's thread (rendering frames, serialising, writing, closing: the default, as
-  ``conesim run --bag`` records) and its medians by part; with ``--threaded``, also the
-  recorder with its writer thread (building, serialising and writing there) and that thread's time;
+  without, and the median of those ratios (target: wall <= +15 %); the fastest run with
+  over the fastest without (other work on the machine only adds time); the recorder's
+  time on the run's thread (rendering frames, serialising, writing, closing: the default,
+  as ``conesim run --bag`` records) and its medians by part; with ``--threaded``, also
+  the recorder with its writer thread (building, serialising and writing there) and that
+  thread's time;
 - the replay's wall time against the closed loop's (target: replay at least as fast).
 """
 
@@ -178,6 +180,11 @@ def table(args, size, rounds, replays, result, rec) -> None:
             "write overhead, wall (median of rounds; min .. max)",
             f"{_pct(med(wall))} ({_pct(min(wall))} .. {_pct(max(wall))})",
             "<= 15 %",
+        ),
+        (
+            "write overhead, wall, fastest run with over fastest without",
+            _pct(min(r["bag"][0] for r in rounds) / min(r["plain"][0] for r in rounds) - 1),
+            "",
         ),
         (
             "write overhead, CPU (median of rounds; min .. max)",
