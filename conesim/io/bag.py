@@ -87,6 +87,9 @@ class BagRecorder:
         self._cloud_stamp_s = None
         self._tpl: dict[str, cdr.CdrTemplate] = {}
         self._pending_frame: tuple[float, Any] | None = None
+        #: every scan's CDR is built in this one buffer (the writer copies it at once,
+        #: on whichever thread builds it): no fresh pages for each scan
+        self._cloud_buf = bytearray()
         #: wall time the run's own thread spent recording (s): rendering the frames,
         #: handing messages to the writer (``writer.busy_s``: the writer's time, part of
         #: this one unless the writer has its thread), attaching and closing
@@ -161,6 +164,8 @@ class BagRecorder:
                     msg.intensity,
                     msg.ring,
                     msg.t_s,
+                    "velodyne",
+                    self._cloud_buf,
                 )
         elif isinstance(msg, WheelOdometry):
             if self.on("/vehicle/wheel_odometry"):
@@ -341,6 +346,8 @@ class BagRecorder:
                 cloud.intensity,
                 cloud.ring,
                 cloud.t_s,
+                "velodyne",
+                self._cloud_buf,
             )
         if self.on("/cmd"):
             c = loop.last_command

@@ -167,10 +167,13 @@ def _cloud_template(frame_id: str) -> CdrTemplate:
     return CdrTemplate("sensor_msgs/msg/PointCloud2", build, fields)
 
 
-def cloud_cdr(xyz_m, intensity, ring, t_s, frame_id: str = "velodyne") -> bytearray:
+def cloud_cdr(
+    xyz_m, intensity, ring, t_s, frame_id: str = "velodyne", out: bytearray | None = None
+) -> bytearray:
     """:func:`conesim.io.ros.cloud_msg` serialised (the same bytes): the template of an
     empty cloud, whose last fields are the data's length (uint32 0) and ``is_dense``,
-    with the points filled in between, in place."""
+    with the points filled in between, in place: into ``out`` (resized; returned) if
+    given, else a new buffer."""
     t0 = ros.cloud_stamp_s(t_s)
     n = len(xyz_m)
     nbytes = n * ros.VELODYNE_DTYPE.itemsize
@@ -180,7 +183,13 @@ def cloud_cdr(xyz_m, intensity, ring, t_s, frame_id: str = "velodyne") -> bytear
     )
     assert head[-5:] == b"\0\0\0\0\x01", "PointCloud2 no longer ends in data, is_dense"
     k = len(head) - 5
-    out = bytearray(k + 4 + nbytes + 1)
+    size = k + 4 + nbytes + 1
+    if out is None:
+        out = bytearray(size)
+    elif len(out) > size:
+        del out[size:]
+    else:
+        out.extend(bytes(size - len(out)))
     out[:k] = head[:k]
     struct.pack_into("<I", out, k, nbytes)
     out[-1] = head[-1]

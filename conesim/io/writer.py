@@ -59,12 +59,11 @@ CHUNK_BYTES = 2**20
 
 
 class _FileThread:
-    """A file written on its own thread: :meth:`write` queues the bytes (a large buffer
-    as it is, without a copy: a bytearray must not change afterwards; small ones
-    gathered) and
-    :meth:`tell` counts them, so the run never waits for the disk (which, on a shared
-    machine, took 0.04-0.5 s for the 71 MB of a 28 s run's chunks). Up to
-    :data:`QUEUE_SIZE` buffers wait before :meth:`write` blocks.
+    """A file written on its own thread: :meth:`write` queues the bytes (small ones
+    gathered), :meth:`write_chunk` a chunk's buffer without a copy, and :meth:`tell`
+    counts them, so the run never waits for the disk (which, on a shared machine, took
+    0.04-0.5 s for the 71 MB of a 28 s run's chunks). Up to :data:`QUEUE_SIZE` buffers
+    wait before a write blocks.
 
     Raises (on a later :meth:`write` or :meth:`close`):
         OSError: the thread's write failed.
@@ -99,6 +98,12 @@ class _FileThread:
         self._pos += n
         return n
 
+    def write_chunk(self, chunk: _Chunk) -> None:
+        """Writes a chunk's records, then hands its buffer back to its pool."""
+        self._put_small()
+        self._queue.put(chunk)
+        self._pos += chunk.n
+
     def _put_small(self) -> None:
         if self._small:
             self._queue.put(bytes(self._small))
@@ -109,11 +114,18 @@ class _FileThread:
 
     def _work(self) -> None:
         while (data := self._queue.get()) is not None:
+            chunk = data if isinstance(data, _Chunk) else None
             if self._error is None:
                 try:
-                    self._f.write(data)
+                    if chunk is not None:
+                        with memoryview(chunk.buf)[: chunk.n] as view:
+                            self._f.write(view)
+                    else:
+                        self._f.write(data)
                 except BaseException as e:  # kept for the caller
                     self._error = e
+            if chunk is not None:
+                chunk.recycle()
 
     def close(self) -> None:
         """Writes what is queued (through SIGINT / SIGTERM too) and closes the file."""
@@ -125,42 +137,54 @@ class _FileThread:
             raise self._error
 
 
-class _Parts:
-    """A chunk's records as the buffers written, not copied into one (bytes-like; a
-    bytearray must not change afterwards; a memoryview is copied)."""
+class _Chunk:
+    """A chunk's records in one buffer that is used again for a later chunk (a new
+    buffer for every chunk, and the scans copied into it, meant fresh pages from the
+    allocator each time: the closed loop's own numpy work then ran 10-50 % slower)."""
 
-    def __init__(self) -> None:
-        self.parts: list[bytes | bytearray] = []
-        self._n = 0
+    def __init__(self, pool: queue.SimpleQueue) -> None:
+        try:
+            self.buf: bytearray = pool.get_nowait()
+        except queue.Empty:
+            self.buf = bytearray(CHUNK_BYTES + (CHUNK_BYTES >> 2))
+        self._pool = pool
+        self.n = 0
 
     def write(self, data: bytes | bytearray | memoryview) -> int:
-        if isinstance(data, memoryview):  # rosbags' records: views of its own buffers
-            data = data.tobytes()
-        self.parts.append(data)
-        self._n += len(data)
-        return len(data)
+        n = data.nbytes if isinstance(data, memoryview) else len(data)
+        end = self.n + n
+        if end > len(self.buf):  # a message larger than what is left
+            self.buf.extend(bytes(end - len(self.buf)))
+        self.buf[self.n : end] = data
+        self.n = end
+        return n
 
     def tell(self) -> int:
-        return self._n
+        return self.n
 
     def getvalue(self) -> bytes:
-        return b"".join(self.parts)
+        return bytes(memoryview(self.buf)[: self.n])
 
-
-def _new_chunk() -> PendingChunk:
-    return PendingChunk(2**63 - 1, 0, _Parts(), defaultdict(list))  # type: ignore[arg-type]
+    def recycle(self) -> None:
+        """Gives the buffer back to the pool (the chunk is done with)."""
+        self._pool.put(self.buf)
 
 
 class _Mcap(McapWriter):
     """rosbags' MCAP storage writer with a shorter path per message (~1 us instead of
-    ~4.8 us for a 300-byte message), a chunk's records handed to the file as written
-    instead of copied three times, and the file written on its own thread
-    (:class:`_FileThread`): the same bytes (tested against rosbags')."""
+    ~4.8 us for a 300-byte message), a chunk's records copied once, into a buffer used
+    again (:class:`_Chunk`), instead of three times into new ones, and the file written
+    on its own thread (:class:`_FileThread`): the same bytes (tested against
+    rosbags')."""
 
     def __init__(self, path: Path, compression: CompressionMode) -> None:
         super().__init__(path, compression)
         self.bio = _FileThread(self.bio)
-        self.chunk = _new_chunk()
+        self._pool: queue.SimpleQueue = queue.SimpleQueue()
+        self.chunk = self._new_chunk()
+
+    def _new_chunk(self) -> PendingChunk:
+        return PendingChunk(2**63 - 1, 0, _Chunk(self._pool), defaultdict(list))  # type: ignore[arg-type]
 
     def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
         if timestamp < self.message_start_time:
@@ -186,16 +210,20 @@ class _Mcap(McapWriter):
         size = chunk.bio.tell()
         comp = self.compression.encode()
         chunk_start = self.bio.tell()
-        parts = chunk.bio.parts
+        records: _Chunk = chunk.bio  # type: ignore[assignment]
+        compressed = None
         if self.compression:
-            parts = [self.compressor(chunk.bio.getvalue())]
-        n = sum(len(x) for x in parts)
+            compressed = self.compressor(memoryview(records.buf)[: records.n])
+            records.recycle()
+        n = records.n if compressed is None else len(compressed)
         head = _CHUNK.pack(
             0x06, 40 + len(comp) + n, chunk.message_start_time, chunk.message_end_time, size, 0
         )
         self.bio.write(head + struct.pack("<I", len(comp)) + comp + struct.pack("<Q", n))
-        for part in parts:
-            self.bio.write(part)
+        if compressed is None:
+            self.bio.write_chunk(records)  # the file thread recycles it
+        else:
+            self.bio.write(compressed)
         chunk_end = self.bio.tell()
         offsets = []
         for cid, msgs in chunk.msgs.items():
@@ -214,7 +242,7 @@ class _Mcap(McapWriter):
         rec.write(struct.pack("<QI", self.bio.tell() - chunk_end, len(comp)) + comp)
         rec.write(struct.pack("<QQ", n, size))
         self.chunks.append(rec)
-        self.chunk = _new_chunk()
+        self.chunk = self._new_chunk()
 
 
 class _Writer(Writer):

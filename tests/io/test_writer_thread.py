@@ -38,6 +38,7 @@ def test_sequence_templates_match_rosbags_byte_for_byte():
     ts = ros.typestore()
     rng = np.random.default_rng(3)
     classes = list(ros.CONE_COLOURS)
+    clouds = []
     # 0-5: the lead element and the first blocks; 401: a long path
     for n in (0, 1, 2, 3, 4, 5, 17, 401):
         t_s, xy = rng.uniform(0, 3000), rng.normal(scale=40, size=(n, 2))
@@ -56,6 +57,11 @@ def test_sequence_templates_match_rosbags_byte_for_byte():
             ros.cloud_msg(xyz, inten, ring, fire_s), "sensor_msgs/msg/PointCloud2"
         )
         assert cdr.cloud_cdr(xyz, inten, ring, fire_s) == bytes(ref)
+        clouds.append((xyz, inten, ring, fire_s, bytes(ref)))
+    buf = bytearray()  # one buffer for every scan, growing and shrinking
+    for xyz, inten, ring, fire_s, ref in clouds + clouds[::-1]:
+        assert cdr.cloud_cdr(xyz, inten, ring, fire_s, out=buf) is buf
+        assert buf == ref
 
 
 def test_a_failing_writer_thread_is_reported(tmp_path):
