@@ -31,8 +31,8 @@ class BagConfig(BaseModel):
             rate (or a divisor of it) the frames fall on the scans the stack processed,
             and ``conesim replay`` processes the scans that have one. The default (1 Hz,
             every tenth 10 Hz scan) keeps the recorder within the 15 % write budget on a
-            CPU (15-45 ms per downscaled frame with Mesa's llvmpipe, most of the
-            recorder's time); 10 Hz gives every scan a frame.
+            CPU (~10 ms per downscaled frame with Mesa's llvmpipe, drawn on the
+            camera's snapshot thread beside the run); 10 Hz gives every scan a frame.
         camera_downscale: the frames are rendered at ``1 / camera_downscale`` of the
             camera's size (``camera_info`` describes the smaller image).
         image_format: ``jpeg`` (CompressedImage), ``png`` (CompressedImage, lossless) or
