@@ -50,6 +50,11 @@ _GROUP = {
 }
 
 
+#: a camera frame is written this long (sim s) after it was taken, or earlier at the
+#: next frame or the close: meanwhile its snapshot thread draws and encodes it
+FRAME_WRITE_DELAY_S = 0.1
+
+
 class BagRecorder:
     """A loop observer that writes the run as a ROS 2 bag.
 
@@ -81,9 +86,16 @@ class BagRecorder:
         self._inner_tap = None
         self._cloud_stamp_s = None
         self._tpl: dict[str, cdr.CdrTemplate] = {}
-        #: wall time the run's own thread spent recording (s): rendering the frames and
-        #: handing messages to the writer (``writer.busy_s``: the writer's time)
+        self._pending_frame: tuple[float, Any] | None = None
+        #: every scan's CDR is built in this one buffer (the writer copies it at once,
+        #: on whichever thread builds it): no fresh pages for each scan
+        self._cloud_buf = bytearray()
+        #: wall time the run's own thread spent recording (s): rendering the frames,
+        #: handing messages to the writer (``writer.busy_s``: the writer's time, part of
+        #: this one unless the writer has its thread), attaching and closing
         self.busy_s = 0.0
+        #: of that, the camera frames' (s): taking the scene, waiting for the frame
+        self.camera_s = 0.0
 
     def on(self, topic: str) -> bool:
         return _GROUP.get(topic) in self.groups
@@ -91,6 +103,11 @@ class BagRecorder:
     # -- wiring ----------------------------------------------------------------------------
     def attach(self, loop: Any) -> None:
         """Taps ``loop.autonomy`` and writes the static part (config, /tf_static)."""
+        t0 = time.perf_counter()
+        self._attach(loop)
+        self.busy_s += time.perf_counter() - t0
+
+    def _attach(self, loop: Any) -> None:
         self._loop = loop
         self._tpl = {
             "/odom": cdr.odometry_template("odom", "base_link"),
@@ -98,6 +115,8 @@ class BagRecorder:
             "/ground_truth/odom": cdr.odometry_template("map", "base_link"),
             "/tf": cdr.tf_template("odom", "base_link"),
             "/cmd": cdr.ackermann_template(),
+            "/vehicle/wheel_odometry": cdr.joint_state_template(),
+            "/gnss/fix": cdr.navsat_template(),
         }
         a = loop.autonomy
         self._inner_tap = a.tap
@@ -145,22 +164,24 @@ class BagRecorder:
                     msg.intensity,
                     msg.ring,
                     msg.t_s,
+                    "velodyne",
+                    self._cloud_buf,
                 )
         elif isinstance(msg, WheelOdometry):
             if self.on("/vehicle/wheel_odometry"):
-                self.writer.submit(
-                    "/vehicle/wheel_odometry",
-                    now,
-                    ros.wheel_odometry,
-                    msg.t_s,
-                    msg.speed_mps,
-                    msg.steer_rad,
-                )
+                ns = ros.to_ns(msg.t_s)
+                vals = {
+                    "sec": ns // 1_000_000_000,
+                    "nanosec": ns % 1_000_000_000,
+                    "steer": msg.steer_rad,
+                    "speed": msg.speed_mps,
+                }
+                tpl = self._tpl["/vehicle/wheel_odometry"]
+                self.writer.submit("/vehicle/wheel_odometry", now, cdr.fill, tpl, vals)
         elif isinstance(msg, GnssFix):
             if self.on("/gnss/fix"):
-                self.writer.submit(
-                    "/gnss/fix", now, ros.navsat_fix, msg.t_s, msg.x_m, msg.y_m, msg.std_m
-                )
+                vals = cdr.navsat_values(msg.t_s, msg.x_m, msg.y_m, msg.std_m)
+                self.writer.submit("/gnss/fix", now, cdr.fill, self._tpl["/gnss/fix"], vals)
         elif isinstance(msg, PoseMeasurement):
             vio = "vio" in self._loop.autonomy.inputs
             topic = "/vio/odom" if vio else "/ground_truth/odom"
@@ -180,6 +201,11 @@ class BagRecorder:
         """At ``command(t)``: the stack has updated at ``t``, physics has not moved."""
         loop, a = self._loop, self._loop.autonomy
         cfg = self.config
+        if (
+            self._pending_frame is not None
+            and t_s >= self._pending_frame[0] + FRAME_WRITE_DELAY_S - 1e-9
+        ):
+            self._collect_frame()
         if (
             loop.camera is not None
             and cfg.camera_rate_hz > 0
@@ -234,13 +260,36 @@ class BagRecorder:
             self._write_pose("/ground_truth/odom", t_s, t_s, g.x_m, g.y_m, g.yaw_rad, v)
 
     def _write_camera(self, t_s: float) -> None:
+        """Takes the frame: drawn and encoded on the camera's snapshot thread, written at
+        :meth:`_collect_frame`."""
+        self._collect_frame()
         cfg = self.config
-        frame = self._loop.camera.snapshot(cfg.camera_downscale)
+        t0 = time.perf_counter()
+        fut = self._loop.camera.snapshot_async(cfg.camera_downscale, then=self._encode)
+        self.camera_s += time.perf_counter() - t0
+        self._pending_frame = (t_s, fut)
+
+    def _encode(self, frame: Any) -> tuple[Any, Any]:
+        """On the snapshot thread: the frame and its JPEG / PNG bytes."""
+        cfg = self.config
+        return frame, ros.encode_image(frame.rgb, cfg.image_format, cfg.jpeg_quality)
+
+    def _collect_frame(self) -> None:
+        """Writes the frame taken last (waiting for it), at its time: at the first
+        command :data:`FRAME_WRITE_DELAY_S` after it, the next frame, or the bag's
+        close, so that the bag's bytes never depend on how fast the thread was."""
+        if self._pending_frame is None:
+            return
+        (t_s, fut), self._pending_frame = self._pending_frame, None
+        t0 = time.perf_counter()
+        frame, encoded = fut.result()
+        self.camera_s += time.perf_counter() - t0
+        cfg = self.config
         raw = cfg.image_format == "raw"
         topic = "/camera/image_raw" if raw else "/camera/image_raw/compressed"
         fid = self._cam_frame_id
         self.writer.submit(
-            topic, t_s, ros.image_msg, t_s, fid, frame.rgb, cfg.image_format, cfg.jpeg_quality
+            topic, t_s, ros.image_msg_encoded, t_s, fid, frame.rgb, cfg.image_format, encoded
         )
         self.writer.submit(
             "/camera/camera_info",
@@ -297,6 +346,8 @@ class BagRecorder:
                 cloud.intensity,
                 cloud.ring,
                 cloud.t_s,
+                "velodyne",
+                self._cloud_buf,
             )
         if self.on("/cmd"):
             c = loop.last_command
@@ -313,7 +364,15 @@ class BagRecorder:
         """Finishes the bag; returns its path."""
         if self._loop is not None and self._loop.autonomy.tap == self._tap:
             self._loop.autonomy.tap = self._inner_tap
-        return self.writer.close()
+        t0 = time.perf_counter()
+        try:
+            try:
+                self._collect_frame()
+            finally:  # the bag is finished even if the last frame failed
+                path = self.writer.close()
+        finally:
+            self.busy_s += time.perf_counter() - t0
+        return path
 
 
 def _T_base_from_lidar(loop: Any) -> np.ndarray | None:

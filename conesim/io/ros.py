@@ -212,15 +212,24 @@ def cloud_msg(xyz_m, intensity, ring, t_s, frame_id: str = "velodyne"):
 def cloud_points(xyz_m, intensity, ring, t_s) -> tuple[float, np.ndarray]:
     """The header stamp (the first firing, whole ns) and the :data:`VELODYNE_DTYPE`
     points of :func:`cloud_msg`."""
-    n = len(xyz_m)
-    t0 = float(np.min(t_s)) if n else 0.0
-    t0 = to_ns(t0) * 1e-9
-    pts = np.empty(n, dtype=VELODYNE_DTYPE)
+    t0 = cloud_stamp_s(t_s)
+    return t0, fill_points(
+        np.empty(len(xyz_m), dtype=VELODYNE_DTYPE), t0, xyz_m, intensity, ring, t_s
+    )
+
+
+def cloud_stamp_s(t_s) -> float:
+    """The header stamp of a scan fired at ``t_s``: its first firing, in whole ns."""
+    return to_ns(float(np.min(t_s))) * 1e-9 if len(t_s) else 0.0
+
+
+def fill_points(pts: np.ndarray, t0: float, xyz_m, intensity, ring, t_s) -> np.ndarray:
+    """``pts`` (:data:`VELODYNE_DTYPE`, one a point) filled; returns it."""
     pts["x"], pts["y"], pts["z"] = xyz_m[:, 0], xyz_m[:, 1], xyz_m[:, 2]
     pts["intensity"] = intensity
     pts["ring"] = ring
     pts["time"] = np.asarray(t_s, dtype=np.float64) - t0
-    return t0, pts
+    return pts
 
 
 def cloud_fields(msg) -> dict[str, tuple[int, np.dtype]]:
@@ -281,8 +290,30 @@ def camera_info(t_s: float, frame_id: str, K: np.ndarray, width_px: int, height_
 
 def image_msg(t_s: float, frame_id: str, rgb: np.ndarray, fmt: str, jpeg_quality: int = 85):
     """An RGB image as ``CompressedImage`` (``jpeg``/``png``) or raw ``Image`` (rgb8)."""
+    return image_msg_encoded(t_s, frame_id, rgb, fmt, encode_image(rgb, fmt, jpeg_quality))
+
+
+def encode_image(rgb: np.ndarray, fmt: str, jpeg_quality: int = 85) -> np.ndarray | None:
+    """The ``jpeg`` or ``png`` bytes (uint8) of an RGB image (None for ``raw``)."""
     import cv2
 
+    if fmt == "raw":
+        return None
+    params = (
+        [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+        if fmt == "jpeg"
+        else [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    )
+    ok, buf = cv2.imencode("." + fmt, rgb[:, :, ::-1], params)
+    if not ok:
+        raise RuntimeError(f"cannot encode a {fmt} image")
+    return buf.reshape(-1)
+
+
+def image_msg_encoded(
+    t_s: float, frame_id: str, rgb: np.ndarray, fmt: str, encoded: np.ndarray | None
+):
+    """:func:`image_msg` of an image :func:`encode_image` encoded."""
     if fmt == "raw":
         h, w = rgb.shape[:2]
         return T("sensor_msgs/msg/Image")(
@@ -294,16 +325,8 @@ def image_msg(t_s: float, frame_id: str, rgb: np.ndarray, fmt: str, jpeg_quality
             step=3 * w,
             data=np.ascontiguousarray(rgb).reshape(-1),
         )
-    params = (
-        [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
-        if fmt == "jpeg"
-        else [cv2.IMWRITE_PNG_COMPRESSION, 1]
-    )
-    ok, buf = cv2.imencode("." + fmt, rgb[:, :, ::-1], params)
-    if not ok:
-        raise RuntimeError(f"cannot encode a {fmt} image")
     return T("sensor_msgs/msg/CompressedImage")(
-        header=header(t_s, frame_id), format=fmt, data=buf.reshape(-1)
+        header=header(t_s, frame_id), format=fmt, data=encoded
     )
 
 

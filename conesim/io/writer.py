@@ -10,14 +10,19 @@ from __future__ import annotations
 
 import queue
 import shutil
+import struct
 import threading
 import time
+from collections import defaultdict
 from collections.abc import Callable
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
 from conesim.io import ros
 
@@ -43,6 +48,216 @@ TOPICS = {
 }
 STORAGES = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 _SUFFIX = {"mcap": ".mcap", "sqlite3": ".db3"}
+
+
+#: an MCAP Message record's opcode, length, channel id, sequence, log and publish time
+_MESSAGE = struct.Struct("<BQHIQQ")
+#: a Chunk record's opcode, length, start and end time, records' size and CRC (0: none)
+_CHUNK = struct.Struct("<BQQQQI")
+#: an MCAP chunk is closed once it holds more than this (rosbags' size)
+CHUNK_BYTES = 2**20
+
+
+class _FileThread:
+    """A file written on its own thread: :meth:`write` queues the bytes (small ones
+    gathered), :meth:`write_chunk` a chunk's buffer without a copy, and :meth:`tell`
+    counts them, so the run never waits for the disk (which, on a shared machine, took
+    0.04-0.5 s for the 71 MB of a 28 s run's chunks). Up to :data:`QUEUE_SIZE` buffers
+    wait before a write blocks.
+
+    Raises (on a later :meth:`write` or :meth:`close`):
+        OSError: the thread's write failed.
+    """
+
+    QUEUE_SIZE = 16
+    #: small writes are gathered up to this many bytes
+    GATHER = 1 << 16
+
+    def __init__(self, f: Any) -> None:
+        self._f = f
+        self._pos = f.tell()
+        self._small = bytearray()
+        self._queue: queue.Queue = queue.Queue(self.QUEUE_SIZE)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="bag-file", daemon=True)
+        self._thread.start()
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        if self._error is not None:
+            raise self._error
+        if isinstance(data, memoryview):  # rosbags' records: views of its own buffers
+            data = data.tobytes()
+        n = len(data)
+        if n < self.GATHER:
+            self._small += data
+            if len(self._small) >= self.GATHER:
+                self._put_small()
+        else:
+            self._put_small()
+            self._queue.put(data)
+        self._pos += n
+        return n
+
+    def write_chunk(self, chunk: _Chunk) -> None:
+        """Writes a chunk's records, then hands its buffer back to its pool."""
+        self._put_small()
+        self._queue.put(chunk)
+        self._pos += chunk.n
+
+    def _put_small(self) -> None:
+        if self._small:
+            self._queue.put(bytes(self._small))
+            self._small.clear()
+
+    def tell(self) -> int:
+        return self._pos
+
+    def _work(self) -> None:
+        while (data := self._queue.get()) is not None:
+            chunk = data if isinstance(data, _Chunk) else None
+            if self._error is None:
+                try:
+                    if chunk is not None:
+                        with memoryview(chunk.buf)[: chunk.n] as view:
+                            self._f.write(view)
+                    else:
+                        self._f.write(data)
+                except BaseException as e:  # kept for the caller
+                    self._error = e
+            if chunk is not None:
+                chunk.recycle()
+
+    def close(self) -> None:
+        """Writes what is queued (through SIGINT / SIGTERM too) and closes the file."""
+        self._put_small()
+        _uninterrupted(lambda: self._queue.put(None))
+        _uninterrupted(self._thread.join)
+        self._f.close()
+        if self._error is not None:
+            raise self._error
+
+
+class _Chunk:
+    """A chunk's records in one buffer that is used again for a later chunk (a new
+    buffer for every chunk, and the scans copied into it, meant fresh pages from the
+    allocator each time: the closed loop's own numpy work then ran 10-50 % slower)."""
+
+    def __init__(self, pool: queue.SimpleQueue) -> None:
+        try:
+            self.buf: bytearray = pool.get_nowait()
+        except queue.Empty:
+            self.buf = bytearray(CHUNK_BYTES + (CHUNK_BYTES >> 2))
+        self._pool = pool
+        self.n = 0
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:
+        n = data.nbytes if isinstance(data, memoryview) else len(data)
+        end = self.n + n
+        if end > len(self.buf):  # a message larger than what is left
+            self.buf.extend(bytes(end - len(self.buf)))
+        self.buf[self.n : end] = data
+        self.n = end
+        return n
+
+    def tell(self) -> int:
+        return self.n
+
+    def getvalue(self) -> bytes:
+        return bytes(memoryview(self.buf)[: self.n])
+
+    def recycle(self) -> None:
+        """Gives the buffer back to the pool (the chunk is done with)."""
+        self._pool.put(self.buf)
+
+
+class _Mcap(McapWriter):
+    """rosbags' MCAP storage writer with a shorter path per message (~1 us instead of
+    ~4.8 us for a 300-byte message), a chunk's records copied once, into a buffer used
+    again (:class:`_Chunk`), instead of three times into new ones, and the file written
+    on its own thread (:class:`_FileThread`): the same bytes (tested against
+    rosbags')."""
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)
+        self.bio = _FileThread(self.bio)
+        self._pool: queue.SimpleQueue = queue.SimpleQueue()
+        self.chunk = self._new_chunk()
+
+    def _new_chunk(self) -> PendingChunk:
+        return PendingChunk(2**63 - 1, 0, _Chunk(self._pool), defaultdict(list))  # type: ignore[arg-type]
+
+    def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        cid = connection.id
+        self.channel_stats[cid] += 1
+        chunk = self.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        bio = chunk.bio
+        chunk.msgs[cid].append((timestamp, bio.tell()))
+        bio.write(_MESSAGE.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+        bio.write(data)
+        if bio.tell() > CHUNK_BYTES:
+            self.close_chunk()
+
+    def close_chunk(self) -> None:
+        chunk = self.chunk
+        size = chunk.bio.tell()
+        comp = self.compression.encode()
+        chunk_start = self.bio.tell()
+        records: _Chunk = chunk.bio  # type: ignore[assignment]
+        compressed = None
+        if self.compression:
+            compressed = self.compressor(memoryview(records.buf)[: records.n])
+            records.recycle()
+        n = records.n if compressed is None else len(compressed)
+        head = _CHUNK.pack(
+            0x06, 40 + len(comp) + n, chunk.message_start_time, chunk.message_end_time, size, 0
+        )
+        self.bio.write(head + struct.pack("<I", len(comp)) + comp + struct.pack("<Q", n))
+        if compressed is None:
+            self.bio.write_chunk(records)  # the file thread recycles it
+        else:
+            self.bio.write(compressed)
+        chunk_end = self.bio.tell()
+        offsets = []
+        for cid, msgs in chunk.msgs.items():
+            offsets.append((cid, self.bio.tell()))
+            index = np.array(msgs, dtype="<u8").tobytes()
+            self.bio.write(struct.pack("<BQHI", 0x07, 6 + len(index), cid, len(index)) + index)
+        rec = BytesIO()
+        start, end = chunk.message_start_time, chunk.message_end_time
+        rec.write(
+            struct.pack(
+                "<QQQQI", start, end, chunk_start, chunk_end - chunk_start, 10 * len(offsets)
+            )
+        )
+        for cid, offset in offsets:
+            rec.write(struct.pack("<HQ", cid, offset))
+        rec.write(struct.pack("<QI", self.bio.tell() - chunk_end, len(comp)) + comp)
+        rec.write(struct.pack("<QQ", n, size))
+        self.chunks.append(rec)
+        self.chunk = self._new_chunk()
+
+
+class _Writer(Writer):
+    """rosbags' writer with :class:`_Mcap` for MCAP storage, and :meth:`write` without
+    the checks :class:`BagWriter` makes once per connection (~1 us instead of ~2 us)."""
+
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _Mcap}
+
+    def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
+        self.storage.write(connection, timestamp, data)
+        self.counts[connection.id] += 1
+        if timestamp < self.min_timestamp:
+            self.min_timestamp = timestamp
+        if timestamp > self.max_timestamp:
+            self.max_timestamp = timestamp
 
 
 def storage_for(path: Path, storage: str | None) -> str:
@@ -120,8 +335,9 @@ class BagWriter:
         self._conns: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self.bytes: dict[str, int] = {}
-        #: wall time the writer spent building, serialising and writing (s)
+        #: wall time the writer spent building, serialising and writing (s), and per topic
         self.busy_s = 0.0
+        self.busy_by_topic_s: dict[str, float] = {}
         self.closed = False
         self._error: BaseException | None = None
         self._queue: queue.Queue | None = None
@@ -142,7 +358,7 @@ class BagWriter:
             raise self._error
 
     def _open(self) -> None:
-        self._writer = Writer(self._dir, version=9, storage_plugin=STORAGES[self.storage])
+        self._writer = _Writer(self._dir, version=9, storage_plugin=STORAGES[self.storage])
         if self._compression:
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
@@ -179,7 +395,7 @@ class BagWriter:
     def _write(self, topic: str, t_s: float, build: Callable[..., Any], args: tuple) -> None:
         t0 = time.perf_counter()
         msg = build(*args)
-        data = msg if isinstance(msg, bytes | memoryview) else _serialize(msg, topic)
+        data = msg if isinstance(msg, bytes | bytearray | memoryview) else _serialize(msg, topic)
         conn = self._conns.get(topic)
         if conn is None:
             conn = self._writer.add_connection(topic, TOPICS[topic], typestore=ros.typestore())
@@ -187,7 +403,9 @@ class BagWriter:
         self._writer.write(conn, ros.to_ns(t_s), data)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         self.bytes[topic] = self.bytes.get(topic, 0) + len(data)
-        self.busy_s += time.perf_counter() - t0
+        dt = time.perf_counter() - t0
+        self.busy_s += dt
+        self.busy_by_topic_s[topic] = self.busy_by_topic_s.get(topic, 0.0) + dt
 
     def _work(self, opened: threading.Event) -> None:
         """The writer thread: opens the storage, writes batches in order until None,
