@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -64,6 +65,11 @@ _REST_TICKS = 2
 _SPLIT_MIN_RAYS = 4096  # fewer rays than twice this are cast in the calling thread
 #: recorded rays handed to the static cast's worker at once (8 ticks of a 10 Hz scan)
 _OVERLAP_RAYS = 4608
+#: the overlap is used only where a scan's static cast costs at least this (median of the
+#: first scans, cast serially): handing rays to a thread costs the loop's thread too
+#: (busy_street's ~3 ms cast: RTF 5.6 -> 6.0 overlapped; slalom_10's ~1 ms: 8.2 -> 6.9)
+_OVERLAP_MIN_S = 2e-3
+_PROBE_SCANS = 3
 
 _pool_lock = threading.Lock()
 _pools: dict[int, ThreadPoolExecutor] = {}
@@ -350,6 +356,9 @@ class EmbreeCaster:
         self._futures: list = []
         #: batches of rays whose static cast a worker thread did during their scan
         self.static_handoffs = 0
+        self._probe_s: list[float] = []  # the first scans' serial static casts (s)
+        #: whether scans hand their static cast to a worker (decided after the first scans)
+        self.overlap: bool | None = None if self.threads >= 2 else False
         geoms = visible_geoms(model, geomgroup, bodyexclude)
         static = model.body_weldid[model.geom_bodyid[geoms]] == 0
         self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
@@ -455,7 +464,7 @@ class EmbreeCaster:
             self._start_scan(bufs)
         self._record_moving(a, b, bufs, fill_dirs)
         n = len(bufs[0])
-        if self.threads >= 2 and b < n and b - self._static_from >= _OVERLAP_RAYS:
+        if self.overlap and b < n and b - self._static_from >= _OVERLAP_RAYS:
             if fill_dirs is not None:
                 fill_dirs(self._static_from, b)
             self._futures.append(_pool(1).submit(self._cast_static, self._static_from, b, bufs))
@@ -478,6 +487,13 @@ class EmbreeCaster:
         sd, sg, sc, sn = self._side
         sd[a:b], sg[a:b], sn[a:b] = -1.0, -1, 0.0
         self._static.cast(o, d, sd, sg, sc, sn, a, b, threads=threads)
+
+    def _probe(self, cast_s: float) -> None:
+        """Decides the overlap from the first scans' serial static casts (the scans are
+        the same either way; only the time differs)."""
+        self._probe_s.append(cast_s)
+        if len(self._probe_s) >= _PROBE_SCANS:
+            self.overlap = sorted(self._probe_s)[len(self._probe_s) // 2] >= _OVERLAP_MIN_S
 
     def _wait_static(self) -> None:
         for f in self._futures:
@@ -557,7 +573,11 @@ class EmbreeCaster:
         self._pending = (0, 0)
         o, d, gid, dist, nrm, cos = bufs
         if n > self._static_from:
-            self._cast_static(self._static_from, n, bufs, threads=self.threads)
+            probe = self.overlap is None and self._static_from == 0  # a whole scan, serial
+            t0 = time.perf_counter()
+            self._cast_static(self._static_from, n, bufs, threads=1 if probe else self.threads)
+            if probe:
+                self._probe(time.perf_counter() - t0)
         self._static_from = n
         self._wait_static()
         lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n)

@@ -228,6 +228,8 @@ def test_closed_loop_is_bit_identical_with_the_static_cast_overlapped() -> None:
         lid = sc.sensors.lidar.model_copy(update={"threads": threads})
         sc = sc.model_copy(update={"sensors": sc.sensors.model_copy(update={"lidar": lid})})
         loop = ClosedLoop(sc, path)
+        if threads == 2:  # on from the first scan (not left to the probe's timing)
+            loop.lidar._caster.overlap = True  # noqa: SLF001
         res = loop.run(duration_s=1.5)
         loop.close()
         runs.append((loop, res))
@@ -245,3 +247,16 @@ def test_closed_loop_is_bit_identical_with_the_static_cast_overlapped() -> None:
     # 15 scans of 28,800 rays, 6 hand-offs of 4,608 each (the rest at the scan's end)
     assert a.lidar._caster.static_handoffs == 0  # noqa: SLF001
     assert b.lidar._caster.static_handoffs == 15 * 6  # noqa: SLF001
+
+
+def test_the_overlap_is_decided_by_the_median_of_three_serial_casts() -> None:
+    world = _scenario_world("slalom_10")
+    caster = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
+    assert caster.overlap is None
+    for s in (0.5e-3, 9e-3):  # undecided until the third: then 2 ms or more turns it on
+        caster._probe(s)  # noqa: SLF001
+        assert caster.overlap is None
+    caster._probe(1.9e-3)  # noqa: SLF001  (median 1.9 ms)
+    assert caster.overlap is False
+    one = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 1)
+    assert one.overlap is False  # one thread: never
