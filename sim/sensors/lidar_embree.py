@@ -575,7 +575,9 @@ class EmbreeCaster:
         if n > self._static_from:
             probe = self.overlap is None and self._static_from == 0  # a whole scan, serial
             t0 = time.perf_counter()
-            self._cast_static(self._static_from, n, bufs, threads=1 if probe else self.threads)
+            # split only where the cast is worth a hand-off (the overlap's criterion)
+            split = self.threads if self.overlap else 1
+            self._cast_static(self._static_from, n, bufs, threads=split)
             if probe:
                 self._probe(time.perf_counter() - t0)
         self._static_from = n

@@ -64,6 +64,7 @@ def test_threads_give_the_same_scans_bit_for_bit() -> None:
     scans = []
     for threads in (1, 2, 3):
         lidar = Vlp16(world, LidarConfig(threads=threads), np.random.default_rng(5))
+        lidar._caster.overlap = threads > 1  # noqa: SLF001  (split now, not after the probe)
         scans.append((lidar.scan_now(), lidar.last_labels))
     (c1, l1), rest = scans[0], scans[1:]
     assert len(c1.xyz_m) > 15000
