@@ -21,6 +21,7 @@ from conesim.cli.common import (
     install_signal_handlers,
     interrupt_exit_code,
     setup_gl,
+    signal_of,
 )
 from conesim.cli.perception import add_perception_verbs
 from conesim.cli.replay import add_replay_verb
@@ -89,9 +90,12 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"conesim: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (common.Terminated)
+    except (KeyboardInterrupt, SystemError) as e:  # SIGINT, or SIGTERM (common.Terminated)
+        sig = signal_of(e)
+        if sig is None:
+            raise
         print("conesim: interrupted", file=sys.stderr)
-        return interrupt_exit_code(e)
+        return interrupt_exit_code(sig)
 
 
 if __name__ == "__main__":

@@ -113,6 +113,18 @@ def raise_pending_signal() -> None:
         raise e
 
 
+def signal_of(e: BaseException) -> KeyboardInterrupt | None:
+    """The signal behind ``e``: ``e`` itself if it is one, else one in its chain of
+    causes, else the pending one if ``e`` is a ``SystemError`` (compiled code, numba's
+    among it, turns an exception raised by the handler inside it into one)."""
+    seen = e
+    while seen is not None:
+        if isinstance(seen, KeyboardInterrupt):
+            return seen
+        seen = seen.__cause__ or seen.__context__
+    return _pending if isinstance(e, SystemError) else None
+
+
 def clear_pending_signal() -> None:
     """The signal has ended what it had to end."""
     global _pending

@@ -23,6 +23,7 @@ from conesim.cli.common import (
     prepare_out,
     raise_pending_signal,
     seed_arg,
+    signal_of,
 )
 from conesim.cli.tables import run_table, wrote_line
 from conesim.jsonio import write_json
@@ -90,7 +91,10 @@ def _run(args: argparse.Namespace, scenario, path, out: Path, console, viz: dict
     observers.append(bag)
     try:
         return _drive(args, scenario, path, out, console, viz, observers, bag)
-    except KeyboardInterrupt as e:  # before or after the loop: building it, the plots
+    except (KeyboardInterrupt, SystemError) as e:  # before or after the loop: building, plots
+        sig = signal_of(e)
+        if sig is None:
+            raise
         clear_pending_signal()
         kept = _close_bag(bag)
         console.print(
@@ -98,7 +102,7 @@ def _run(args: argparse.Namespace, scenario, path, out: Path, console, viz: dict
             highlight=False,
             soft_wrap=True,
         )
-        return interrupt_exit_code(e)
+        return interrupt_exit_code(sig)
     finally:  # on an error too: a readable bag of what was recorded
         _close_bag(bag)
 
@@ -147,9 +151,11 @@ def _drive(
                 bar.update(task, completed=t_s)
 
             result = loop.run(duration, progress=progress)
-        except KeyboardInterrupt as e:  # SIGINT or SIGTERM: keep what the run has so far
+        except (KeyboardInterrupt, SystemError) as e:  # SIGINT or SIGTERM: keep the run so far
+            interrupted = signal_of(e)
+            if interrupted is None:
+                raise
             clear_pending_signal()
-            interrupted = e
             result = loop.result()
     m = result.metrics
     if interrupted is not None:
