@@ -169,10 +169,10 @@ class BagRecorder:
                 )
         elif isinstance(msg, WheelOdometry):
             if self.on("/vehicle/wheel_odometry"):
-                ns = ros.to_ns(msg.t_s)
+                sec, nanosec = ros.sec_nanosec(msg.t_s)
                 vals = {
-                    "sec": ns // 1_000_000_000,
-                    "nanosec": ns % 1_000_000_000,
+                    "sec": sec,
+                    "nanosec": nanosec,
                     "steer": msg.steer_rad,
                     "speed": msg.speed_mps,
                 }
@@ -351,10 +351,10 @@ class BagRecorder:
             )
         if self.on("/cmd"):
             c = loop.last_command
-            ns = ros.to_ns(self._cmd_t_s)
+            sec, nanosec = ros.sec_nanosec(self._cmd_t_s)
             vals = {
-                "sec": ns // 1_000_000_000,
-                "nanosec": ns % 1_000_000_000,
+                "sec": sec,
+                "nanosec": nanosec,
                 "steer": c.steer_rad,
                 "speed": c.speed_mps,
             }

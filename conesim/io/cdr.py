@@ -143,11 +143,11 @@ def navsat_template(frame_id: str = "gnss") -> CdrTemplate:
 
 def navsat_values(t_s: float, x_m: float, y_m: float, std_m: float) -> dict[str, float]:
     """The keywords of :func:`navsat_template` for a fix at ``x_m, y_m`` (``map``)."""
-    ns = ros.to_ns(t_s)
+    sec, nanosec = ros.sec_nanosec(t_s)
     lat, lon = ros.xy_to_latlon(x_m, y_m)
     return {
-        "sec": ns // 1_000_000_000,
-        "nanosec": ns % 1_000_000_000,
+        "sec": sec,
+        "nanosec": nanosec,
         "lat": lat,
         "lon": lon,
         "var_xy": std_m**2,
@@ -177,10 +177,8 @@ def cloud_cdr(
     t0 = ros.cloud_stamp_s(t_s)
     n = len(xyz_m)
     nbytes = n * ros.VELODYNE_DTYPE.itemsize
-    ns = ros.to_ns(t0)
-    head = _cloud_template(frame_id).fill(
-        sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000, width=n, row_step=nbytes
-    )
+    sec, nanosec = ros.sec_nanosec(t0)
+    head = _cloud_template(frame_id).fill(sec=sec, nanosec=nanosec, width=n, row_step=nbytes)
     assert head[-5:] == b"\0\0\0\0\x01", "PointCloud2 no longer ends in data, is_dense"
     k = len(head) - 5
     size = k + 4 + nbytes + 1
@@ -201,11 +199,11 @@ def cloud_cdr(
 
 def pose_values(t_s: float, x_m: float, y_m: float, yaw_rad: float) -> dict[str, float]:
     """The stamp and planar pose keywords of :func:`odometry_template` / :func:`tf_template`."""
-    ns = ros.to_ns(t_s)
+    sec, nanosec = ros.sec_nanosec(t_s)
     qz, qw = ros.yaw_zw(yaw_rad)
     return {
-        "sec": ns // 1_000_000_000,
-        "nanosec": ns % 1_000_000_000,
+        "sec": sec,
+        "nanosec": nanosec,
         "x": x_m,
         "y": y_m,
         "qz": qz,
@@ -385,8 +383,7 @@ def path_bytes(tpl: CdrSeqTemplate, t_s: float, xy_m: np.ndarray) -> bytes:
         else np.zeros(len(xy))
     )
     q = np.array([ros.yaw_zw(a) for a in yaw.tolist()]).reshape(-1, 2)
-    ns = ros.to_ns(t_s)
-    sec, nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    sec, nanosec = ros.sec_nanosec(t_s)
     cols = {
         "esec": sec,
         "ensec": nanosec,
@@ -436,8 +433,7 @@ def markers_bytes(tpl: CdrSeqTemplate, t_s: float, xy_m: np.ndarray, classes: li
     xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
     n = len(xy) + 1
     rgba = np.array([ros.CONE_COLOURS["cone"]] + [ros.CONE_COLOURS[c] for c in classes])
-    ns = ros.to_ns(t_s)
-    sec, nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    sec, nanosec = ros.sec_nanosec(t_s)
     cols = {
         "esec": sec,
         "ensec": nanosec,

@@ -72,9 +72,14 @@ def to_ns(t_s: float) -> int:
     return round(t_s * 1e9)
 
 
+def sec_nanosec(t_s: float) -> tuple[int, int]:
+    """A ``builtin_interfaces/Time``'s ``sec`` and ``nanosec`` for seconds of sim time."""
+    return divmod(to_ns(t_s), 1_000_000_000)
+
+
 def stamp(t_s: float):
-    ns = to_ns(t_s)
-    return T("builtin_interfaces/msg/Time")(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = sec_nanosec(t_s)
+    return T("builtin_interfaces/msg/Time")(sec=sec, nanosec=nanosec)
 
 
 def stamp_s(st) -> float:
