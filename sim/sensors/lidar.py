@@ -282,11 +282,11 @@ class Vlp16:
             self.config.range_max_m,
         )
 
-    def _fill_dirs(self, a: int, b: int) -> None:
-        """Origins and world directions of the recorded rays up to ``b`` not filled yet
-        (rays ``a:b`` among them) from their slices' poses (one stacked matmul: the same
-        numbers as slice by slice). A row is written once a scan: the caster may be
-        reading the rows filled before from another thread."""
+    def _fill_dirs(self, b: int) -> None:
+        """Origins and world directions of the recorded rays before ``b`` not filled yet,
+        from their slices' poses (one stacked matmul: the same numbers as slice by slice).
+        A row is written once a scan: the caster may be reading the rows filled before
+        from another thread."""
         runs = [run for run in self._rots if run[0] >= self._filled and run[1] <= b]
         if not runs:
             return

@@ -439,11 +439,12 @@ class EmbreeCaster:
         dist[far], geomid[far], normal[far] = -1.0, -1, 0.0
 
     # -- deferred, slice by slice ----------------------------------------------------
-    def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs=None) -> None:
+    def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs) -> None:
         """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
         directions (n, 3), geomid, dist, normal (n, 3), cos (n,)) were fired now (``cos``:
-        the hits' ``|normal . direction|``); ``fill_dirs(a, b)`` is called before rays
-        ``a:b``'s origins and directions are read (the caller may fill them lazily).
+        the hits' ``|normal . direction|``); ``fill_dirs(b)`` is called before the
+        origins and directions of rays before ``b`` are read (the caller fills them
+        lazily, each row once a scan).
 
         The moving geoms: while none of them moves, rays wait for :meth:`flush` and
         are cast against the moving geoms' BVH; while one moves, the slice is cast
@@ -465,8 +466,7 @@ class EmbreeCaster:
         self._record_moving(a, b, bufs, fill_dirs)
         n = len(bufs[0])
         if self.overlap and b < n and b - self._static_from >= _OVERLAP_RAYS:
-            if fill_dirs is not None:
-                fill_dirs(self._static_from, b)
+            fill_dirs(b)
             self._futures.append(_pool(1).submit(self._cast_static, self._static_from, b, bufs))
             self.static_handoffs += 1
             self._static_from = b
@@ -511,8 +511,7 @@ class EmbreeCaster:
                 self._last_pose = pose
                 if self._still < _REST_TICKS and self._moving is not None:
                     self._at_bvh_pose = False
-                    if fill_dirs is not None:
-                        fill_dirs(a, b)
+                    fill_dirs(b)
                     self._multiray_moving(a, b, bufs)
                     return
                 self._moving_set()
@@ -530,8 +529,7 @@ class EmbreeCaster:
     def _flush_pending(self, bufs, fill_dirs) -> None:
         pa, pb = self._pending
         if pb > pa:
-            if fill_dirs is not None:
-                fill_dirs(pa, pb)
+            fill_dirs(pb)
             self._cast_moving(pa, pb, bufs)
         self._pending = (0, 0)
 
@@ -561,12 +559,11 @@ class EmbreeCaster:
             # Rays rising from above the cones (half the lasers) cannot hit them.
             self._moving.cast(o, d, dist, gid, cos, nrm, a, b, skip_above=True)
 
-    def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs=None) -> None:
+    def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs) -> None:
         """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast, the
         static geoms for those not handed over yet, waits for the worker's, merges;
         ``mj_multiRay``'s outputs in ``bufs``."""
-        if fill_dirs is not None:
-            fill_dirs(0, n)
+        fill_dirs(n)
         pa, pb = self._pending
         if pb > pa:
             self._cast_moving(pa, pb, bufs)
