@@ -200,7 +200,7 @@ class Vlp16:
         n_az = len(self.azimuth_rad)
         # Azimuth slices per physics tick (36 at 10 Hz / 500 Hz), as ray index bounds.
         az_bounds = np.rint(np.linspace(0, n_az, self.ticks_per_scan + 1)).astype(int)
-        self._ray_bounds = az_bounds * N_LASERS
+        self._ray_bounds = (az_bounds * N_LASERS).tolist()
         az_t = np.arange(n_az) / (config.rate_hz * n_az)  # fire time within the scan
         self._t_offset_s = (az_t[:, None] + LASER_SPACING_S * np.arange(N_LASERS)).reshape(-1)
         self._ring = np.tile(np.arange(N_LASERS, dtype=np.uint8), n_az)
@@ -211,6 +211,8 @@ class Vlp16:
         self._slice = 0
         self._scan_start_s = float(world.data.time)
         self._mat = np.zeros(9)
+        self._mat33 = self._mat.reshape(3, 3)  # a view
+        self._qpos = world.data.qpos  # a view of the world's state (the data lives as long)
         chassis = world.chassis_body_id
         if m.body_jntnum[chassis] < 1:
             raise ValueError("lidar: the chassis has no free joint")
@@ -235,7 +237,10 @@ class Vlp16:
                 m, world.data, WORLD_GEOMGROUP, chassis, threads=config.threads
             )
             self._origin = np.zeros((self.n_rays, 3))
-            self._rots: list[tuple[int, int, np.ndarray, np.ndarray]] = []
+            # each slice's pose when it fired: R.T and the origin, slice k in row k
+            self._rots_T = np.zeros((self.ticks_per_scan, 3, 3))
+            self._poses = np.zeros((self.ticks_per_scan, 3))
+            self._fired: list[tuple[int, int, int]] = []  # (slice, a, b) this scan
             self._filled = 0  # rays 0:_filled have their origins and directions
             self._cos = np.zeros(self.n_rays)  # |cos| of the incidence at each hit
             self._bufs = (
@@ -250,9 +255,9 @@ class Vlp16:
     # -- pose ---------------------------------------------------------------------------
     def pose_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Position (3,) and rotation (3, 3) of the ``lidar`` frame in the world, now."""
-        q = self._world.data.qpos[self._qadr : self._qadr + 7]
+        q = self._qpos[self._qadr : self._qadr + 7]
         mujoco.mju_quat2Mat(self._mat, q[3:])
-        R_body = self._mat.reshape(3, 3)
+        R_body = self._mat33
         return q[:3] + R_body @ self._site_pos_body, R_body @ self._site_mat_body
 
     def _cast(self, a: int, b: int) -> None:
@@ -261,9 +266,12 @@ class Vlp16:
         pos, R = self.pose_world()
         if self._caster is not None:  # cast against the static geoms at the scan's end
             if a == 0:
-                self._rots.clear()
+                self._fired.clear()
                 self._filled = 0
-            self._rots.append((a, b, R, pos))  # the rays when they are needed (both new)
+            k = self._slice if b < self.n_rays or a > 0 else 0
+            self._rots_T[k] = R.T  # the rays' origins and directions when they are needed
+            self._poses[k] = pos
+            self._fired.append((k, a, b))
             self._caster.record(a, b, self._bufs, self._fill_dirs)
             return
         np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])
@@ -287,23 +295,23 @@ class Vlp16:
         from their slices' poses (one stacked matmul: the same numbers as slice by slice).
         A row is written once a scan: the caster may be reading the rows filled before
         from another thread."""
-        runs = [run for run in self._rots if run[0] >= self._filled and run[1] <= b]
+        runs = [run for run in self._fired if run[1] >= self._filled and run[2] <= b]
         if not runs:
             return
-        self._filled = runs[-1][1]
-        sizes = {rb - ra for ra, rb, _, _ in runs}
-        lo, hi = runs[0][0], runs[-1][1]
-        if len(sizes) == 1 and hi - lo == len(runs) * sizes.pop():
-            k = len(runs)
-            rots = np.stack([R.T for _, _, R, _ in runs])
-            out = self._dirs_world[lo:hi].reshape(k, -1, 3)  # a view: written in place
-            np.matmul(self._dirs_lidar[lo:hi].reshape(k, -1, 3), rots, out=out)
-            pos = np.stack([p for _, _, _, p in runs])
-            self._origin[lo:hi] = np.repeat(pos, (hi - lo) // k, axis=0)
+        self._filled = runs[-1][2]
+        (k0, lo, _), (k1, _, hi) = runs[0], runs[-1]
+        k = len(runs)
+        per = (hi - lo) // k
+        if k1 - k0 + 1 == k and all(rb - ra == per for _, ra, rb in runs):
+            out = self._dirs_world[lo:hi].reshape(k, per, 3)  # a view: written in place
+            np.matmul(
+                self._dirs_lidar[lo:hi].reshape(k, per, 3), self._rots_T[k0 : k1 + 1], out=out
+            )
+            self._origin[lo:hi].reshape(k, per, 3)[:] = self._poses[k0 : k1 + 1, None, :]
             return
-        for ra, rb, R, p in runs:
-            np.matmul(self._dirs_lidar[ra:rb], R.T, out=self._dirs_world[ra:rb])
-            self._origin[ra:rb] = p
+        for kk, ra, rb in runs:
+            np.matmul(self._dirs_lidar[ra:rb], self._rots_T[kk], out=self._dirs_world[ra:rb])
+            self._origin[ra:rb] = self._poses[kk]
 
     # -- the sensor ---------------------------------------------------------------------
     def on_tick(self) -> PointCloud | None:

@@ -63,11 +63,12 @@ _TOP_PAD_M = 1e-2  # a ray rising from this far above a set's top misses it
 #: ticks the moving geoms must stand still before their BVH is rebuilt at the new pose
 _REST_TICKS = 2
 _SPLIT_MIN_RAYS = 4096  # fewer rays than twice this are cast in the calling thread
-#: recorded rays handed to the static cast's worker at once (8 ticks of a 10 Hz scan)
-_OVERLAP_RAYS = 4608
+#: where a scan's recorded rays are handed to the worker (fractions of the scan): few
+#: and large batches, as each hand-off wakes the worker (~20 us on the loop's thread here,
+#: a futex and an inter-processor interrupt in the VM) and takes the GIL twice
+_OVERLAP_AT = (0.5, 0.875)
 #: the overlap is used only where a scan's static cast costs at least this (median of the
 #: first scans, cast serially): handing rays to a thread costs the loop's thread too
-#: (busy_street's ~3 ms cast: RTF 5.6 -> 6.0 overlapped; slalom_10's ~1 ms: 8.2 -> 6.9)
 _OVERLAP_MIN_S = 2e-3
 _PROBE_SCANS = 3
 
@@ -356,6 +357,8 @@ class EmbreeCaster:
         self._futures: list = []
         #: batches of rays whose static cast a worker thread did during their scan
         self.static_handoffs = 0
+        #: of those, batches whose waiting rays it cast against the moving geoms too
+        self.moving_handoffs = 0
         self._probe_s: list[float] = []  # the first scans' serial static casts (s)
         #: whether scans hand their static cast to a worker (decided after the first scans)
         self.overlap: bool | None = None if self.threads >= 2 else False
@@ -376,7 +379,16 @@ class EmbreeCaster:
         self._bodyexclude = int(bodyexclude)
         self._last_pose = np.zeros((0, 7))
         self._still = 0
-        self._moving_trees = np.unique(model.body_treeid[self._moving_bodies])
+        trees = np.unique(model.body_treeid[self._moving_bodies])
+        awake = data.tree_awake  # a view of the state, read every tick
+        self._moving_trees, self._awake = trees, awake
+        #: a view of the moving trees' flags where they are one run of ids (the cones),
+        #: else None (fancy-indexed each tick)
+        self._moving_awake = None
+        if not len(trees) or trees[-1] - trees[0] + 1 == len(trees):
+            self._moving_awake = (
+                awake[int(trees[0]) : int(trees[-1]) + 1] if len(trees) else awake[:0]
+            )
         self._asleep = False
         self._at_bvh_pose = False
         #: slices cast against the moving geoms by mj_multiRay (while one moved)
@@ -452,24 +464,50 @@ class EmbreeCaster:
         the same numbers as the mujoco backend, no BVH rebuilt every tick); once they
         have stood still for :data:`_REST_TICKS` ticks the BVH is rebuilt at the new pose.
 
-        The static geoms: with ``threads >= 2`` every :data:`_OVERLAP_RAYS` recorded rays
-        of an unfinished scan are handed to a worker thread, cast against the static BVH
-        into buffers of their own while the simulation goes on (the kernel holds no GIL),
-        and merged into
-        ``bufs`` at :meth:`flush`: nearest wins, the moving geoms' hit among equals, as
-        when the static geoms were cast after the moving ones (the same scans for any
-        number of threads). A tool that edits the static geoms' poses must do so between
-        scans (they are checked when a scan starts).
+        The overlap: with ``threads >= 2`` (and the probe's verdict, :meth:`_probe`), the
+        rays recorded when a scan is half and seven eighths done (:data:`_OVERLAP_AT`)
+        are handed to a worker thread, which casts them while the simulation goes on (the
+        kernel holds no GIL): against the moving geoms' BVH those waiting for it (into
+        ``bufs``: rows no other thread writes then), and against the static BVH into
+        buffers of their own, merged into ``bufs`` at :meth:`flush`: nearest wins, the
+        moving geoms' hit among equals, as when the static geoms were cast after the
+        moving ones (the same scans for any number of threads). A tool that edits the
+        static geoms' poses must do so between scans (they are checked when a scan
+        starts).
         """
         if a == 0:  # a new scan
             self._start_scan(bufs)
         self._record_moving(a, b, bufs, fill_dirs)
         n = len(bufs[0])
-        if self.overlap and b < n and b - self._static_from >= _OVERLAP_RAYS:
+        if self.overlap and b < n and b >= self._handoff_at(n):
             fill_dirs(b)
-            self._futures.append(_pool(1).submit(self._cast_static, self._static_from, b, bufs))
+            moving = None
+            pa, pb = self._pending
+            if pb > pa:  # fired at the moving BVH's pose: cast there too, into ``bufs``
+                moving, self._pending = (self._moving, pa, pb), (0, 0)
+                self.moving_handoffs += 1
+            job = (moving, self._static_from, b, bufs)
+            self._futures.append(_pool(1).submit(self._cast_batch, *job))
             self.static_handoffs += 1
             self._static_from = b
+
+    def _handoff_at(self, n: int) -> int:
+        """The ray count at which the next batch is handed over (past the scan: none)."""
+        for f in _OVERLAP_AT:
+            at = int(f * n)
+            if at > self._static_from:
+                return at
+        return n + 1
+
+    def _cast_batch(self, moving, a: int, b: int, bufs: tuple[np.ndarray, ...]) -> None:
+        """On the worker: the moving geoms' waiting rays (``(set, pa, pb)`` or None) into
+        ``bufs`` (rows no other thread writes now), then rays ``a:b`` against the static
+        geoms into the side buffers."""
+        if moving is not None:
+            gs, pa, pb = moving
+            o, d, gid, dist, nrm, cos = bufs
+            gs.cast(o, d, dist, gid, cos, nrm, pa, pb, skip_above=True)
+        self._cast_static(a, b, bufs)
 
     def _start_scan(self, bufs: tuple[np.ndarray, ...]) -> None:
         self._wait_static()  # a scan abandoned half way (scan_now between on_ticks)
@@ -489,8 +527,9 @@ class EmbreeCaster:
         self._static.cast(o, d, sd, sg, sc, sn, a, b, threads=threads)
 
     def _probe(self, cast_s: float) -> None:
-        """Decides the overlap from the first scans' serial static casts (the scans are
-        the same either way; only the time differs)."""
+        """Decides the overlap from the first scans' serial casts at their ends (the
+        resting cones' and the static geoms': what the worker would take over; the scans
+        are the same either way, only the time differs)."""
         self._probe_s.append(cast_s)
         if len(self._probe_s) >= _PROBE_SCANS:
             self.overlap = sorted(self._probe_s)[len(self._probe_s) // 2] >= _OVERLAP_MIN_S
@@ -522,7 +561,10 @@ class EmbreeCaster:
     def _resting(self) -> bool:
         """The moving geoms are where their BVH has them, and all their bodies slept
         through the last step (sleeping bodies are not integrated): no pose check."""
-        asleep = not self._data.tree_awake[self._moving_trees].any()
+        awake = self._moving_awake
+        if awake is None:
+            awake = self._awake[self._moving_trees]
+        asleep = not awake.any()
         was, self._asleep = self._asleep, asleep
         return asleep and was and self._at_bvh_pose
 
@@ -564,19 +606,20 @@ class EmbreeCaster:
         static geoms for those not handed over yet, waits for the worker's, merges;
         ``mj_multiRay``'s outputs in ``bufs``."""
         fill_dirs(n)
+        # a whole scan cast here, serially: its time is what the overlap would move
+        probe = self.overlap is None and self._static_from == 0 and n > 0
+        t0 = time.perf_counter()
         pa, pb = self._pending
         if pb > pa:
             self._cast_moving(pa, pb, bufs)
         self._pending = (0, 0)
         o, d, gid, dist, nrm, cos = bufs
         if n > self._static_from:
-            probe = self.overlap is None and self._static_from == 0  # a whole scan, serial
-            t0 = time.perf_counter()
             # split only where the cast is worth a hand-off (the overlap's criterion)
             split = self.threads if self.overlap else 1
             self._cast_static(self._static_from, n, bufs, threads=split)
-            if probe:
-                self._probe(time.perf_counter() - t0)
+        if probe:
+            self._probe(time.perf_counter() - t0)
         self._static_from = n
         self._wait_static()
         lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n)

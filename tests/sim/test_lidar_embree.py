@@ -219,7 +219,8 @@ def test_rays_through_rows_of_overlapping_curved_geoms() -> None:
 
 def test_closed_loop_is_bit_identical_with_the_static_cast_overlapped() -> None:
     # threads=1: every scan's static cast at its end, in the loop's thread; threads=2:
-    # handed to a worker thread 8 ticks at a time while the loop steps and renders. The
+    # handed to a worker thread in two batches (with the cones' waiting rays) while the
+    # loop steps and renders. The
     # drive (poses, commands), the map and the metrics (timings aside) must not differ.
     from conesim.loop import ClosedLoop
 
@@ -245,9 +246,12 @@ def test_closed_loop_is_bit_identical_with_the_static_cast_overlapped() -> None:
     assert {k: v for k, v in ra.metrics.items() if k not in timing} == {
         k: v for k, v in rb.metrics.items() if k not in timing
     }
-    # 15 scans of 28,800 rays, 6 hand-offs of 4,608 each (the rest at the scan's end)
+    # 15 scans of 28,800 rays (50 slices of 576), two hand-offs each: at 14,400 rays
+    # (25 slices: half the scan) and at 25,344 (44 slices: the first slice end past 7/8,
+    # 25,200); the last 6 slices at the scan's end
     assert a.lidar._caster.static_handoffs == 0  # noqa: SLF001
-    assert b.lidar._caster.static_handoffs == 15 * 6  # noqa: SLF001
+    assert b.lidar._caster.static_handoffs == 15 * 2  # noqa: SLF001
+    assert b.lidar._caster.moving_handoffs > 15  # noqa: SLF001  (the resting cones' rays too)
 
 
 def test_the_overlap_is_decided_by_the_median_of_three_serial_casts() -> None:
