@@ -163,7 +163,7 @@ class CnnClassifier(_Thresholded):
         if len(crops_rgb) == 0:
             return np.zeros(0)
         x = to_input(crops_rgb, self.meta).contiguous(memory_format=torch.channels_last)
-        return torch.sigmoid(self.net(x)).double().numpy()
+        return torch.sigmoid(self.net.infer(x)).double().numpy()
 
 
 class FilteredCnnClassifier(_Thresholded):
@@ -212,7 +212,7 @@ class FsCnnClassifier(_Thresholded):
         """(N, C) class probabilities."""
         if len(crops_rgb) == 0:
             return np.zeros((0, len(self.classes)))
-        return torch.softmax(self.net(to_input(crops_rgb, self.meta)), dim=1).double().numpy()
+        return torch.softmax(self.net.infer(to_input(crops_rgb, self.meta)), dim=1).double().numpy()
 
     def predict_proba(self, crops_rgb: np.ndarray) -> np.ndarray:
         return 1.0 - self.softmax(crops_rgb)[:, 0]

@@ -99,3 +99,27 @@ def test_filtered_cnn_rejects_what_the_prefilter_rejects(fixture):
     assert (p[~(col & tri)] == 0).all()
     both = col & tri
     np.testing.assert_allclose(p[both], f.cnn.predict_proba(crops[both]), atol=1e-6)
+
+
+@pytest.mark.parametrize("weights", ["thesis", "fs"])
+def test_infer_gives_the_forward_pass_bit_for_bit(weights):
+    # ConeNet.infer calls the same torch functions on the same weights as forward()
+    # without nn.Module.__call__: not one bit may differ, for any batch size, in either
+    # memory layout the classifiers use.
+    import torch
+
+    from conesim.stack.perception.cnn import load_cnn
+    from conesim.stack.perception.config import DEFAULT_WEIGHTS, FS_WEIGHTS
+
+    net, meta = load_cnn(DEFAULT_WEIGHTS if weights == "thesis" else FS_WEIGHTS)
+    net.eval()
+    gen = torch.Generator().manual_seed(3)
+    with torch.inference_mode():
+        for n in (1, 3, 8):
+            x = torch.randn(n, 3, meta.input_px, meta.input_px, generator=gen)
+            for layout in (torch.contiguous_format, torch.channels_last):
+                net = net.to(memory_format=layout)
+                xl = x.contiguous(memory_format=layout)
+                want = net(xl)
+                assert want.shape[0] == n
+                assert torch.equal(net.infer(xl), want)
