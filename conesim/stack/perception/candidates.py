@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -78,6 +79,11 @@ def _point_mask(
     )
 
 
+#: grids of up to this many cells are labelled as an image (cv2); larger ones (points
+#: spread far and wide) cell by cell
+_RASTER_MAX_CELLS = 1 << 20
+
+
 def grid_clusters(xy_m: np.ndarray, cell_m: float) -> np.ndarray:
     """Connected components of occupied xy grid cells (8-neighbourhood).
 
@@ -91,8 +97,27 @@ def grid_clusters(xy_m: np.ndarray, cell_m: float) -> np.ndarray:
     if len(xy_m) == 0:
         return np.zeros(0, dtype=np.int64)
     cells = np.floor(xy_m / cell_m).astype(np.int64)
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    if int(span[0]) * int(span[1]) <= _RASTER_MAX_CELLS:
+        # the occupied cells as a binary image, labelled by OpenCV (8-connected): a
+        # scan's ~100 x 200 cells in ~0.05 ms, where a flood fill in Python took ~0.4
+        ij = cells - lo
+        image = np.zeros((int(span[0]), int(span[1])), dtype=np.uint8)
+        image[ij[:, 0], ij[:, 1]] = 1
+        _, labelled = cv2.connectedComponents(image, connectivity=8, ltype=cv2.CV_32S)
+        point_label = labelled[ij[:, 0], ij[:, 1]]
+    else:
+        point_label = _flood_fill_labels(cells)
+    # Renumber in order of first appearance, so labels do not depend on the labelling.
+    _, first, inverse = np.unique(point_label, return_index=True, return_inverse=True)
+    order = np.argsort(np.argsort(first))
+    return order[inverse.reshape(-1)]
+
+
+def _flood_fill_labels(cells: np.ndarray) -> np.ndarray:
+    """(N,) component label of each point's cell (N, 2 ints), 8-connected, any numbering."""
     uniq, inverse = np.unique(cells, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
     index = {(int(a), int(b)): k for k, (a, b) in enumerate(uniq)}
     label = np.full(len(uniq), -1, dtype=np.int64)
     n_labels = 0
@@ -111,11 +136,7 @@ def grid_clusters(xy_m: np.ndarray, cell_m: float) -> np.ndarray:
                         label[j] = n_labels
                         stack.append(j)
         n_labels += 1
-    point_label = label[inverse]
-    # Renumber in order of first appearance so results do not depend on np.unique's order.
-    _, first = np.unique(point_label, return_index=True)
-    order = np.argsort(np.argsort(first))
-    return order[point_label]
+    return label[inverse.reshape(-1)]
 
 
 def base_centre_xy(xy_m: np.ndarray, height_m: np.ndarray, config: CandidateConfig) -> np.ndarray:

@@ -130,3 +130,25 @@ def test_grid_clusters_connects_neighbour_cells_only():
     xy = np.array([[0.0, 0.0], [0.3, 0.0], [0.6, 0.0], [2.0, 0.0]])
     np.testing.assert_array_equal(grid_clusters(xy, 0.35), [0, 0, 0, 1])
     assert grid_clusters(np.zeros((0, 2)), 0.35).size == 0
+    # diagonal neighbours connect (8-neighbourhood); first appearance numbers the labels
+    xy = np.array([[5.0, 5.0], [0.1, 0.1], [0.4, 0.4], [0.75, 0.05]])
+    np.testing.assert_array_equal(grid_clusters(xy, 0.35), [0, 1, 1, 1])
+
+
+def test_grid_clusters_image_and_flood_fill_agree():
+    # The image labelling (cv2) and the cell-by-cell flood fill (grids too large for an
+    # image) must give the same labels: random clumps and lone points, and one far
+    # outlier that forces the flood fill.
+    from conesim.stack.perception import candidates as cand
+
+    rng = np.random.default_rng(7)
+    for trial in range(20):
+        centres = rng.uniform(-30.0, 30.0, (rng.integers(1, 15), 2))
+        xy = np.vstack([c + rng.normal(0.0, 0.3, (rng.integers(1, 40), 2)) for c in centres])
+        xy = xy[rng.permutation(len(xy))]
+        image = cand.grid_clusters(xy, 0.35)
+        assert image.max() + 1 >= 1 and image[0] == 0
+        far = np.vstack([xy, [[1e6, -1e6]]])  # 5.7e6 x 5.7e6 cells: the flood fill
+        flood = cand.grid_clusters(far, 0.35)
+        np.testing.assert_array_equal(flood[:-1], image, err_msg=f"trial {trial}")
+        assert flood[-1] == image.max() + 1
