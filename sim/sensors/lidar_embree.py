@@ -622,6 +622,4 @@ class EmbreeCaster:
             self._probe(time.perf_counter() - t0)
         self._static_from = n
         self._wait_static()
-        lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n)
-        far = np.flatnonzero(dist[:n] > cutoff)
-        dist[far], gid[far], nrm[far] = -1.0, -1, 0.0
+        lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n, float(cutoff))

@@ -359,12 +359,16 @@ def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
 
 
 @njit(**_JIT)
-def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b):
+def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b, cutoff):
     """Rays ``a:b``: the hit in the ``s*`` buffers (another geom set's) replaces the one in
     ``dist, geom, cos, normal`` where it is strictly nearer (the first set wins ties, as if
-    the second had been cast after it)."""
+    the second had been cast after it); then a hit beyond ``cutoff`` becomes none (``dist``
+    and ``geom`` -1, ``normal`` 0, as ``mj_multiRay`` past its cutoff)."""
     for i in range(a, b):
         x = sdist[i]
         if x >= 0 and (dist[i] < 0 or x < dist[i]):
             dist[i], geom[i], cos[i] = x, sgeom[i], scos[i]
             normal[i, 0], normal[i, 1], normal[i, 2] = snormal[i, 0], snormal[i, 1], snormal[i, 2]
+        if dist[i] > cutoff:
+            dist[i], geom[i] = -1.0, -1
+            normal[i, 0], normal[i, 1], normal[i, 2] = 0.0, 0.0, 0.0
