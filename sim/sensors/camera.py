@@ -188,6 +188,7 @@ class Camera:
         visible[self._merged_away] = False
         self._cullable = np.flatnonzero(visible & (m.geom_rbound > 0)).astype(np.int64)
         self._cull = not bool(np.any(m.light_castshadow))
+        self._ground = _sky_hiding_ground(m)
         m.vis.quality.offsamples = config.antialias_samples
         self._gain = 1.0
         self._meter_time = -math.inf
@@ -236,9 +237,39 @@ class Camera:
             gl.update(self._world.data, self._vopt, scene)
         finally:
             m.geom_group[hidden] = saved
+        (gl.scene if scene is None else scene).flags[_SKYBOX] = 1
         if scene is None:
             gl.size = (width, height)
         return gl
+
+    def _ground_fills(self, u0: int, v0: int, u1: int, v1: int) -> bool:
+        """Whether the ground plane covers every pixel of the window ``[u0, u1) x [v0,
+        v1)``: the rays through its four corners all point down and meet the ground
+        inside its drawn square, beyond the near plane and before the far one. Every ray
+        in between then does too (the ground is a horizontal plane; its hits of the
+        window's rays fill the convex quadrilateral of the corners' hits)."""
+        if self._ground is None:
+            return False
+        z0, x0, y0, hx, hy, near, far = self._ground
+        T = self.T_world_from_cam()
+        fx, fy = self.K[0, 0], self.K[1, 1]
+        W2, H2 = self.width_px / 2.0, self.height_px / 2.0  # as the window's frustum
+        us = (np.array([u0, u1, u1, u0], float) - W2) / fx
+        vs = (np.array([v0, v0, v1, v1], float) - H2) / fy
+        d = np.stack([us, vs, np.ones(4)], axis=1) @ T[:3, :3].T  # z_optical = 1
+        height = T[2, 3] - z0
+        if height <= 0.0 or not (d[:, 2] < -1e-9).all():
+            return False
+        depth = height / -d[:, 2]  # along the optical axis (d's optical z is 1)
+        x = T[0, 3] + depth * d[:, 0] - x0
+        y = T[1, 3] + depth * d[:, 1] - y0
+        margin = 1.0  # m, inside the plane's edge
+        return bool(
+            (depth > 1.01 * near).all()
+            and (depth < 0.99 * far).all()
+            and (np.abs(x) < hx - margin).all()
+            and (np.abs(y) < hy - margin).all()
+        )
 
     def _outside(
         self, window: tuple[int, int, int, int], px_per_image_px: float = 1.0
@@ -273,6 +304,9 @@ class Camera:
         (default: the window's own, one pixel per image pixel)."""
         w, h = size or (u1 - u0, v1 - v0)
         r = self._scene(w, h, (u0, v0, u1, v1))
+        # the sky is drawn first and every pixel of a window the ground fills is drawn
+        # over: not drawing it leaves the same pixels (tested), ~0.1 ms a crop
+        r.scene.flags[_SKYBOX] = not self._ground_fills(u0, v0, u1, v1)
         fx, fy = self.K[0, 0], self.K[1, 1]
         W2, H2 = self.width_px / 2.0, self.height_px / 2.0
         for cam in (r.scene.camera[0], r.scene.camera[1]):
@@ -621,6 +655,33 @@ class _Gl:
         if getattr(self, "_gl", None) is not None:
             self._gl.free()
             self._gl = None
+
+
+_SKYBOX = mujoco.mjtRndFlag.mjRND_SKYBOX
+
+
+def _sky_hiding_ground(m: mujoco.MjModel) -> tuple[float, ...] | None:
+    """The ``ground`` plane where it hides the sky behind it: ``(height, centre x, centre
+    y, half size x, half size y, near, far)`` (m; the last two the renderer's clip
+    distances), or None when there is none, or it is tilted, infinite (size 0),
+    transparent or reflective (a mirror shows the sky)."""
+    try:
+        g = m.geom("ground").id
+    except KeyError:
+        return None
+    mat = int(m.geom_matid[g])
+    alpha = min(float(m.geom_rgba[g, 3]), float(m.mat_rgba[mat, 3]) if mat >= 0 else 1.0)
+    reflective = mat >= 0 and float(m.mat_reflectance[mat]) > 0.0
+    level = m.geom_bodyid[g] == 0 and np.array_equal(m.geom_quat[g], [1.0, 0.0, 0.0, 0.0])
+    size = m.geom_size[g]
+    if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE or alpha < 1.0 or reflective:
+        return None
+    if not level or size[0] <= 0.0 or size[1] <= 0.0:
+        return None
+    extent = float(m.stat.extent)
+    x, y, z = (float(v) for v in m.geom_pos[g])
+    near, far = float(m.vis.map.znear) * extent, float(m.vis.map.zfar) * extent
+    return z, x, y, float(size[0]), float(size[1]), near, far
 
 
 def _scaled_size(w: int, h: int, max_side_px: int | None) -> tuple[int, int]:

@@ -162,3 +162,35 @@ def test_snapshot_on_its_thread_is_the_snapshot(cone_camera):
         np.testing.assert_array_equal(got.K, want.K)
         assert (got.t_s, got.width_px, got.height_px) == (t_s, want.width_px, want.height_px)
         assert mean == got.rgb.mean()
+
+
+def test_windows_the_ground_fills_are_drawn_without_the_sky_to_the_same_pixels():
+    # A window the ground covers is drawn without the skybox (drawn first, then
+    # overwritten everywhere): the same pixels as with it. Windows around ten cones of
+    # a slalom course, below the horizon; one across the horizon keeps the sky.
+    cones = [Placement("thesis_cone", 6.0 + 3.0 * i, 1.5 * (-1) ** i) for i in range(10)]
+    world = build_world(cones, [])
+    cam = Camera(world, CameraConfig(auto_exposure=False, noise_std=0.0), np.random.default_rng(0))
+    try:
+        boxes = cam.cone_boxes().boxes_px
+        assert len(boxes) >= 5
+        filled = 0
+        for u0, v0, u1, v1 in boxes:
+            u0, v0, u1, v1 = u0 - 10, v0 - 10, u1 + 10, v1 + 10  # the stack's margin
+            if not cam._ground_fills(u0, v0, u1, v1):  # noqa: SLF001
+                continue
+            filled += 1
+            without = cam._render_window(u0, v0, u1, v1).copy()  # noqa: SLF001
+            cam._ground_fills = lambda *_: False  # noqa: SLF001  (force the sky on)
+            try:
+                with_sky = cam._render_window(u0, v0, u1, v1).copy()  # noqa: SLF001
+            finally:
+                del cam._ground_fills  # noqa: SLF001
+            np.testing.assert_array_equal(without, with_sky)
+        assert filled >= 5
+        # the horizon: the optical axis is level, so image row ~H/2 is the horizon
+        h2 = cam.height_px // 2
+        assert not cam._ground_fills(900, h2 - 40, 1000, h2 + 40)  # noqa: SLF001
+        assert cam._ground_fills(900, cam.height_px - 80, 1000, cam.height_px)  # noqa: SLF001
+    finally:
+        cam.close()
