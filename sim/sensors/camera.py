@@ -304,8 +304,9 @@ class Camera:
         (default: the window's own, one pixel per image pixel)."""
         w, h = size or (u1 - u0, v1 - v0)
         r = self._scene(w, h, (u0, v0, u1, v1))
-        # the sky is drawn first and every pixel of a window the ground fills is drawn
-        # over: not drawing it leaves the same pixels (tested), ~0.1 ms a crop
+        # the sky shows only where nothing nearer was drawn: in a window the ground fills,
+        # nowhere; not drawing it leaves the same pixels (tested), ~0.08 of a crop's
+        # ~0.7 ms (llvmpipe still rasterises the sky's triangles and tests their depth)
         r.scene.flags[_SKYBOX] = not self._ground_fills(u0, v0, u1, v1)
         fx, fy = self.K[0, 0], self.K[1, 1]
         W2, H2 = self.width_px / 2.0, self.height_px / 2.0
