@@ -241,6 +241,11 @@ class Vlp16:
             self._rots_T = np.zeros((self.ticks_per_scan, 3, 3))
             self._poses = np.zeros((self.ticks_per_scan, 3))
             self._fired: list[tuple[int, int, int]] = []  # (slice, a, b) this scan
+            # each slice's azimuths (lidar frame): their middle and half their spread
+            cols = np.asarray(self._ray_bounds) // N_LASERS
+            az = [self.azimuth_rad[c0:c1] for c0, c1 in zip(cols[:-1], cols[1:], strict=True)]
+            self._az_mid = [0.5 * float(x[0] + x[-1]) for x in az]
+            self._az_half = [0.5 * float(abs(x[0] - x[-1])) for x in az]
             self._filled = 0  # rays 0:_filled have their origins and directions
             self._cos = np.zeros(self.n_rays)  # |cos| of the incidence at each hit
             self._bufs = (
@@ -272,7 +277,10 @@ class Vlp16:
             self._rots_T[k] = R.T  # the rays' origins and directions when they are needed
             self._poses[k] = pos
             self._fired.append((k, a, b))
-            self._caster.record(a, b, self._bufs, self._fill_dirs)
+            whole = a == 0 and b == self.n_rays
+            wedge = None if whole else (self._rots_T[k], self._poses[k], self._az_mid[k],
+                                        self._az_half[k])  # fmt: skip
+            self._caster.record(a, b, self._bufs, self._fill_dirs, wedge)
             return
         np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])
         mujoco.mj_multiRay(

@@ -83,6 +83,13 @@ def _forget_pools() -> None:  # a forked child has none of its parent's threads
 os.register_at_fork(after_in_child=_forget_pools)
 
 
+def _cpus() -> int:
+    """CPUs this process may run on now (its affinity where the OS says)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
 def _pool(workers: int) -> ThreadPoolExecutor:
     """A process-wide pool of ``workers`` threads for the casts (the kernel holds no
     GIL); shared by every caster, so many worlds do not mean many threads."""
@@ -241,6 +248,9 @@ class _GeomSet:
     geom_size: np.ndarray  # (ngeom, 3) the model's
     proxy_tris: np.ndarray  # (12 C, 3, 3) the proxies' triangles, as in ``proxy``
     curved_type: np.ndarray  # (C,) their geom types
+    #: bounding spheres of the geoms, centres (G, 3) and radii (G,), padded; None where
+    #: one has none (a plane)
+    spheres: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def build(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> _GeomSet:
@@ -282,6 +292,11 @@ class _GeomSet:
             geom_size=np.ascontiguousarray(model.geom_size),
             proxy_tris=proxies,
             curved_type=np.ascontiguousarray(model.geom_type[curved], np.int64),
+            spheres=(
+                (data.geom_xpos[geoms].copy(), model.geom_rbound[geoms] * 1.001 + 1e-3)
+                if len(geoms) and (model.geom_rbound[geoms] > 0).all()
+                else None
+            ),
         )
 
     def cast(
@@ -361,7 +376,9 @@ class EmbreeCaster:
         self.moving_handoffs = 0
         self._probe_s: list[float] = []  # the first scans' serial static casts (s)
         #: whether scans hand their static cast to a worker (decided after the first scans)
-        self.overlap: bool | None = None if self.threads >= 2 else False
+        # (never with one thread, or when this process may run on one CPU only: the
+        # worker would take turns with the loop)
+        self.overlap: bool | None = None if self.threads >= 2 and _cpus() >= 2 else False
         geoms = visible_geoms(model, geomgroup, bodyexclude)
         static = model.body_weldid[model.geom_bodyid[geoms]] == 0
         self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
@@ -393,6 +410,10 @@ class EmbreeCaster:
         self._at_bvh_pose = False
         #: slices cast against the moving geoms by mj_multiRay (while one moved)
         self.multiray_slices = 0
+        #: the recorded batches of this scan: (a, b, wedge or None), see :meth:`record`
+        self._wedges: list[tuple[int, int, tuple | None]] = []
+        #: batches not cast against the moving geoms: no ray of theirs could meet them
+        self.moving_culled = 0
 
     def _static_pose_now(self) -> np.ndarray:
         g, d = self.static_geoms, self._data
@@ -451,12 +472,18 @@ class EmbreeCaster:
         dist[far], geomid[far], normal[far] = -1.0, -1, 0.0
 
     # -- deferred, slice by slice ----------------------------------------------------
-    def record(self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs) -> None:
+    def record(
+        self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs, wedge: tuple | None = None
+    ) -> None:
         """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
         directions (n, 3), geomid, dist, normal (n, 3), cos (n,)) were fired now (``cos``:
         the hits' ``|normal . direction|``); ``fill_dirs(b)`` is called before the
         origins and directions of rays before ``b`` are read (the caller fills them
-        lazily, each row once a scan).
+        lazily, each row once a scan). ``wedge``: ``(R_T, origin, mid_rad, half_rad)``,
+        every ray of ``a:b`` leaves ``origin`` with an azimuth within ``half_rad`` of
+        ``mid_rad`` in the frame ``R_T`` turns world vectors into (any elevation): the
+        moving geoms are not cast for rays whose wedge meets none of their bounding
+        spheres (:meth:`_moving_runs`); ``None``: no such bound.
 
         The moving geoms: while none of them moves, rays wait for :meth:`flush` and
         are cast against the moving geoms' BVH; while one moves, the slice is cast
@@ -477,14 +504,15 @@ class EmbreeCaster:
         """
         if a == 0:  # a new scan
             self._start_scan(bufs)
+        self._wedges.append((a, b, wedge))
         self._record_moving(a, b, bufs, fill_dirs)
         n = len(bufs[0])
         if self.overlap and b < n and b >= self._handoff_at(n):
             fill_dirs(b)
             moving = None
             pa, pb = self._pending
-            if pb > pa:  # fired at the moving BVH's pose: cast there too, into ``bufs``
-                moving, self._pending = (self._moving, pa, pb), (0, 0)
+            if pb > pa and self._moving is not None:  # fired at the BVH's pose: cast there
+                moving, self._pending = (self._moving, self._moving_runs(pa, pb)), (0, 0)
                 self.moving_handoffs += 1
             job = (moving, self._static_from, b, bufs)
             self._futures.append(_pool(1).submit(self._cast_batch, *job))
@@ -504,13 +532,15 @@ class EmbreeCaster:
         ``bufs`` (rows no other thread writes now), then rays ``a:b`` against the static
         geoms into the side buffers."""
         if moving is not None:
-            gs, pa, pb = moving
+            gs, runs = moving
             o, d, gid, dist, nrm, cos = bufs
-            gs.cast(o, d, dist, gid, cos, nrm, pa, pb, skip_above=True)
+            for pa, pb in runs:
+                gs.cast(o, d, dist, gid, cos, nrm, pa, pb, skip_above=True)
         self._cast_static(a, b, bufs)
 
     def _start_scan(self, bufs: tuple[np.ndarray, ...]) -> None:
         self._wait_static()  # a scan abandoned half way (scan_now between on_ticks)
+        self._wedges.clear()
         _, _, gid, dist, nrm, _ = bufs
         dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
         self._check_static()
@@ -599,7 +629,40 @@ class EmbreeCaster:
         if self._moving is not None:
             o, d, gid, dist, nrm, cos = bufs
             # Rays rising from above the cones (half the lasers) cannot hit them.
-            self._moving.cast(o, d, dist, gid, cos, nrm, a, b, skip_above=True)
+            for ra, rb in self._moving_runs(a, b):
+                self._moving.cast(o, d, dist, gid, cos, nrm, ra, rb, skip_above=True)
+
+    def _moving_runs(self, a: int, b: int) -> list[tuple[int, int]]:
+        """The runs of rays ``a:b`` that may meet the moving geoms: those of recorded
+        batches whose wedge of azimuths (:meth:`record`) meets a geom's bounding sphere;
+        the rest cannot hit them (a cast would leave their rows as they are). All of
+        ``a:b`` where a batch has no wedge or a geom no sphere."""
+        spheres = self._moving.spheres if self._moving is not None else None
+        batches = [w for w in self._wedges if w[0] >= a and w[1] <= b]
+        covered = sum(wb - wa for wa, wb, _ in batches)
+        if spheres is None or covered != b - a or any(w is None for _, _, w in batches):
+            return [(a, b)]
+        centres, radii = spheres
+        RT = np.stack([w[0] for _, _, w in batches])  # (S, 3, 3): world -> wedge frame
+        origin = np.stack([w[1] for _, _, w in batches])  # (S, 3)
+        mid = np.array([w[2] for _, _, w in batches])
+        half = np.array([w[3] for _, _, w in batches])
+        rel = np.einsum("sij,smj->smi", RT, centres[None] - origin[:, None])  # (S, M, 3)
+        d_xy = np.hypot(rel[..., 0], rel[..., 1])
+        off = np.abs(np.remainder(np.arctan2(rel[..., 1], rel[..., 0]) - mid[:, None] + np.pi,
+                                  2.0 * np.pi) - np.pi)  # fmt: skip
+        reach = np.arcsin(np.minimum(radii[None] / np.maximum(d_xy, 1e-12), 1.0))
+        may = ((d_xy <= radii[None]) | (off <= half[:, None] + reach + 1e-6)).any(axis=1)
+        runs: list[tuple[int, int]] = []
+        for (wa, wb, _), m in zip(batches, may.tolist(), strict=True):
+            if not m:
+                continue
+            if runs and runs[-1][1] == wa:
+                runs[-1] = (runs[-1][0], wb)
+            else:
+                runs.append((wa, wb))
+        self.moving_culled += int((~may).sum())
+        return runs
 
     def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs) -> None:
         """Casts the recorded rays ``0:n``: the moving geoms for those not yet cast, the

@@ -166,8 +166,9 @@ def test_snapshot_on_its_thread_is_the_snapshot(cone_camera):
 
 def test_windows_the_ground_fills_are_drawn_without_the_sky_to_the_same_pixels():
     # A window the ground covers is drawn without the skybox (which shows only where
-    # nothing nearer was drawn: nowhere in it): the same pixels as with it. Windows around ten cones of
-    # a slalom course, below the horizon; one across the horizon keeps the sky.
+    # nothing nearer was drawn: nowhere in it): the same pixels as with it. Windows
+    # around ten cones of a slalom course, below the horizon; one across the horizon
+    # keeps the sky.
     cones = [Placement("thesis_cone", 6.0 + 3.0 * i, 1.5 * (-1) ** i) for i in range(10)]
     world = build_world(cones, [])
     cam = Camera(world, CameraConfig(auto_exposure=False, noise_std=0.0), np.random.default_rng(0))

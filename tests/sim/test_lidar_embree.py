@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import mujoco
 import numpy as np
 import pytest
@@ -11,7 +13,7 @@ from conesim.scenario import build_layout, load_scenario
 from sim.sensors.lidar import LidarConfig, Vlp16
 from sim.sensors.lidar_embree import EmbreeCaster
 from sim.sensors.lidar_kernel import ray_box, ray_curved
-from sim.world import WORLD_GEOMGROUP, World, build_world
+from sim.world import WORLD_GEOMGROUP, Placement, World, build_world
 
 
 def _scenario_world(name: str) -> World:
@@ -265,3 +267,49 @@ def test_the_overlap_is_decided_by_the_median_of_three_serial_casts() -> None:
     assert caster.overlap is False
     one = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 1)
     assert one.overlap is False  # one thread: never
+    if hasattr(os, "sched_setaffinity") and len(os.sched_getaffinity(0)) > 1:
+        cpus = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {min(cpus)})  # pinned to one CPU (benchmarks/env.py): never
+        try:
+            pinned = EmbreeCaster(
+                world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2
+            )
+        finally:
+            os.sched_setaffinity(0, cpus)
+        assert pinned.overlap is False
+
+
+def test_slices_whose_azimuths_miss_every_cone_skip_the_cones_cast() -> None:
+    # Cones all around the car (ahead, behind, beside, one 2.2 m away whose bounding
+    # sphere reaches across a wide wedge), asleep on the ground; the car turning so every
+    # slice's pose is its own: scans with the cull of slices whose azimuth wedge meets no
+    # cone geom's bounding sphere are bit for bit the scans without it.
+    polar = ((6.0, 0.0), (5.0, 2.0), (8.0, -2.6), (4.0, 1.2), (7.0, -0.9), (2.2, -1.9))
+    ring = [(r * np.cos(t), r * np.sin(t)) for r, t in polar]
+    world = build_world([Placement("thesis_cone", x, y) for x, y in ring], [])
+    m, d = world.model, world.data
+    scans = []
+    for cull in (True, False):
+        mujoco.mj_resetData(m, d)
+        mujoco.mj_step(m, d, 1000)  # 2 s: the cones settle and sleep
+        d.qvel[5] = 0.5  # yaw rate (rad/s)
+        lidar = Vlp16(world, LidarConfig(threads=1), np.random.default_rng(2))
+        caster = lidar._caster  # noqa: SLF001
+        if not cull:
+            caster._moving_runs = lambda a, b: [(a, b)]  # noqa: SLF001
+        out = []
+        while len(out) < 3:
+            mujoco.mj_step(m, d)
+            cloud = lidar.on_tick()
+            if cloud is not None:
+                out.append((cloud, lidar.last_labels))
+        assert caster.multiray_slices == 0  # the cones' BVH, not mj_multiRay
+        scans.append((out, caster.moving_culled))
+    (with_cull, culled), (without, none) = scans
+    # 3 scans x 50 slices: the cones' wedges are a minority (measured: 123 culled)
+    assert none == 0 and 90 < culled < 150, culled
+    for (ca, la), (cb, lb) in zip(with_cull, without, strict=True):
+        for k in ("xyz_m", "intensity", "ring", "t_s"):
+            np.testing.assert_array_equal(getattr(ca, k), getattr(cb, k))
+        np.testing.assert_array_equal(la.geom_id, lb.geom_id)
+        assert len(np.unique(la.cone_index[la.cone_index >= 0])) >= 4  # cones seen
