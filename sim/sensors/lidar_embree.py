@@ -33,6 +33,7 @@ than 32 curved geoms' proxies stops looking at the 33rd.
 
 from __future__ import annotations
 
+import bisect
 import os
 import threading
 import time
@@ -410,8 +411,13 @@ class EmbreeCaster:
         self._at_bvh_pose = False
         #: slices cast against the moving geoms by mj_multiRay (while one moved)
         self.multiray_slices = 0
-        #: the recorded batches of this scan: (a, b, wedge or None), see :meth:`record`
-        self._wedges: list[tuple[int, int, tuple | None]] = []
+        #: the recorded batches of this scan: their first rays, last rays + 1, and
+        #: their wedges (:meth:`record`) row by row (grown as needed)
+        self._w_a: list[int] = []
+        self._w_b: list[int] = []
+        self._w_rt, self._w_o = np.zeros((64, 3, 3)), np.zeros((64, 3))
+        self._w_mid, self._w_half = np.zeros(64), np.zeros(64)
+        self._w_has, self._w_hits = np.zeros(64, bool), np.zeros(64, bool)
         #: batches not cast against the moving geoms: no ray of theirs could meet them
         self.moving_culled = 0
 
@@ -504,7 +510,7 @@ class EmbreeCaster:
         """
         if a == 0:  # a new scan
             self._start_scan(bufs)
-        self._wedges.append((a, b, wedge))
+        self._add_wedge(a, b, wedge)
         self._record_moving(a, b, bufs, fill_dirs)
         n = len(bufs[0])
         if self.overlap and b < n and b >= self._handoff_at(n):
@@ -540,7 +546,8 @@ class EmbreeCaster:
 
     def _start_scan(self, bufs: tuple[np.ndarray, ...]) -> None:
         self._wait_static()  # a scan abandoned half way (scan_now between on_ticks)
-        self._wedges.clear()
+        self._w_a.clear()
+        self._w_b.clear()
         _, _, gid, dist, nrm, _ = bufs
         dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
         self._check_static()
@@ -632,36 +639,46 @@ class EmbreeCaster:
             for ra, rb in self._moving_runs(a, b):
                 self._moving.cast(o, d, dist, gid, cos, nrm, ra, rb, skip_above=True)
 
+    def _add_wedge(self, a: int, b: int, wedge: tuple | None) -> None:
+        i = len(self._w_a)
+        if i == len(self._w_mid):  # more batches than rows: twice the rows
+            grow = [np.concatenate([x, np.zeros_like(x)]) for x in self._wedge_rows()]
+            self._w_rt, self._w_o, self._w_mid, self._w_half, self._w_has, self._w_hits = grow
+        self._w_a.append(a)
+        self._w_b.append(b)
+        self._w_has[i] = wedge is not None
+        if wedge is not None:
+            self._w_rt[i], self._w_o[i], self._w_mid[i], self._w_half[i] = wedge
+
+    def _wedge_rows(self) -> list[np.ndarray]:
+        return [self._w_rt, self._w_o, self._w_mid, self._w_half, self._w_has, self._w_hits]
+
     def _moving_runs(self, a: int, b: int) -> list[tuple[int, int]]:
         """The runs of rays ``a:b`` that may meet the moving geoms: those of recorded
-        batches whose wedge of azimuths (:meth:`record`) meets a geom's bounding sphere;
-        the rest cannot hit them (a cast would leave their rows as they are). All of
-        ``a:b`` where a batch has no wedge or a geom no sphere."""
+        batches whose wedge of azimuths (:meth:`record`) meets a geom's bounding sphere
+        (:func:`~sim.sensors.lidar_kernel.wedge_hits`); the rest cannot hit them (a cast
+        would leave their rows as they are). All of ``a:b`` where the batches do not
+        tile it or a geom has no sphere."""
         spheres = self._moving.spheres if self._moving is not None else None
-        batches = [w for w in self._wedges if w[0] >= a and w[1] <= b]
-        covered = sum(wb - wa for wa, wb, _ in batches)
-        if spheres is None or covered != b - a or any(w is None for _, _, w in batches):
+        i0 = bisect.bisect_left(self._w_a, a)
+        i1 = i0
+        while i1 < len(self._w_b) and self._w_b[i1] <= b:
+            i1 += 1
+        tiled = i1 > i0 and self._w_a[i0] == a and self._w_b[i1 - 1] == b
+        if spheres is None or not tiled:
             return [(a, b)]
-        centres, radii = spheres
-        RT = np.stack([w[0] for _, _, w in batches])  # (S, 3, 3): world -> wedge frame
-        origin = np.stack([w[1] for _, _, w in batches])  # (S, 3)
-        mid = np.array([w[2] for _, _, w in batches])
-        half = np.array([w[3] for _, _, w in batches])
-        rel = np.einsum("sij,smj->smi", RT, centres[None] - origin[:, None])  # (S, M, 3)
-        d_xy = np.hypot(rel[..., 0], rel[..., 1])
-        off = np.abs(np.remainder(np.arctan2(rel[..., 1], rel[..., 0]) - mid[:, None] + np.pi,
-                                  2.0 * np.pi) - np.pi)  # fmt: skip
-        reach = np.arcsin(np.minimum(radii[None] / np.maximum(d_xy, 1e-12), 1.0))
-        may = ((d_xy <= radii[None]) | (off <= half[:, None] + reach + 1e-6)).any(axis=1)
+        w = slice(i0, i1)
+        hits = self._w_hits[w]
+        lidar_kernel.wedge_hits(self._w_rt[w], self._w_o[w], self._w_mid[w], self._w_half[w],
+                                self._w_has[w], *spheres, hits)  # fmt: skip
         runs: list[tuple[int, int]] = []
-        for (wa, wb, _), m in zip(batches, may.tolist(), strict=True):
-            if not m:
-                continue
-            if runs and runs[-1][1] == wa:
-                runs[-1] = (runs[-1][0], wb)
+        for i, hit in enumerate(hits.tolist(), i0):
+            if not hit:
+                self.moving_culled += 1
+            elif runs and runs[-1][1] == self._w_a[i]:
+                runs[-1] = (runs[-1][0], self._w_b[i])
             else:
-                runs.append((wa, wb))
-        self.moving_culled += int((~may).sum())
+                runs.append((self._w_a[i], self._w_b[i]))
         return runs
 
     def flush(self, n: int, bufs: tuple[np.ndarray, ...], cutoff: float, fill_dirs) -> None:

@@ -313,3 +313,22 @@ def test_slices_whose_azimuths_miss_every_cone_skip_the_cones_cast() -> None:
             np.testing.assert_array_equal(getattr(ca, k), getattr(cb, k))
         np.testing.assert_array_equal(la.geom_id, lb.geom_id)
         assert len(np.unique(la.cone_index[la.cone_index >= 0])) >= 4  # cones seen
+
+
+def test_wedge_hits_by_hand() -> None:
+    # A wedge of azimuths 0 +- 0.1 rad from the origin (world frame), spheres of 0.1 m:
+    # at (10, 0.5): azimuth atan(0.05) = 0.0500 inside -> met; at (10, 2): 0.1974 >
+    # 0.1 + asin(0.1 / 10.198) = 0.1098 -> missed; at (10, 1.1): 0.1096 <= 0.1 +
+    # asin(0.1 / 10.060) = 0.10994 -> met (just); at (-10, 0): behind -> missed; one
+    # around the origin (d_xy 0.05 <= r) -> met; any sphere with no wedge bound -> met.
+    from sim.sensors.lidar_kernel import wedge_hits
+
+    rt, origin = np.eye(3)[None], np.zeros((1, 3))
+    mid, half, has = np.zeros(1), np.full(1, 0.1), np.ones(1, bool)
+    out = np.zeros(1, bool)
+    for xy, want in (((10, 0.5), True), ((10, 2.0), False), ((10, 1.1), True),
+                     ((-10, 0.0), False), ((0.05, 0.0), True)):  # fmt: skip
+        wedge_hits(rt, origin, mid, half, has, np.array([[*xy, 3.0]]), np.full(1, 0.1), out)
+        assert out[0] == want, xy
+    wedge_hits(rt, origin, mid, half, ~has, np.array([[-10.0, 0, 0]]), np.full(1, 0.1), out)
+    assert out[0]
