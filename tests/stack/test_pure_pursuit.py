@@ -233,3 +233,31 @@ def test_closed_loop_tracks_cosine_slalom() -> None:
     assert np.median(speeds_mps) == pytest.approx(5.0, abs=0.1)
     # Stopped near the end of the path (stop_distance_m = 0.5 before it).
     assert np.hypot(*(end_xy - path.xy_map_m[-1])) < 2.0
+
+
+def test_nearest_reusing_a_window_is_the_nearest_computed_again():
+    # The speed limit's nearest segment, from the window the index advance computed
+    # (its segments' feet kept) plus the segments past it, must be exactly what a fresh
+    # search of its own window gives: random wavy paths, windows and points.
+    from conesim.stack.control.pure_pursuit import (
+        _nearest_on_segments,
+        _nearest_reusing,
+        _segment_feet,
+    )
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n = int(rng.integers(5, 400))
+        s = np.cumsum(rng.uniform(0.02, 0.3, n))
+        path = np.stack([s, np.sin(s * rng.uniform(0.1, 2.0)) * rng.uniform(0, 5)], axis=1)
+        xy = path[rng.integers(0, n)] + rng.normal(0, 1.0, 2)
+        c_lo = int(rng.integers(0, n - 2))
+        c_hi = int(rng.integers(c_lo + 2, n + 1))
+        t, dist = _segment_feet(path[c_lo:c_hi], xy)
+        lo = c_lo + int(np.argmin(dist))
+        hi = int(rng.integers(max(c_hi, lo + 2), n + 1)) if max(c_hi, lo + 2) <= n else n
+        if hi - lo < 2:
+            continue
+        want_j, want_t, _ = _nearest_on_segments(path[lo:hi], xy)
+        assert _nearest_reusing(path, lo, hi, xy, (c_lo, c_hi, t, dist)) == (want_j, want_t)
+        assert _nearest_reusing(path, lo, hi, xy, None) == (want_j, want_t)

@@ -164,16 +164,42 @@ def _extension_point(path_xy: np.ndarray, center_xy: np.ndarray, radius_m: float
     return end + k * tangent
 
 
-def _nearest_on_segments(path_xy: np.ndarray, xy: np.ndarray) -> tuple[int, float, float]:
-    """Nearest point of a polyline to ``xy``: (segment index, t in [0, 1], distance)."""
+def _segment_feet(path_xy: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment of a polyline, the nearest point to ``xy``: (t in [0, 1], distance),
+    each segment's from its own two points only."""
     p0 = path_xy[:-1]
     d = path_xy[1:] - p0
     length2 = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
     t = np.clip(np.einsum("ij,ij->i", xy - p0, d) / length2, 0.0, 1.0)
     foot = p0 + t[:, None] * d
-    dist = np.hypot(foot[:, 0] - xy[0], foot[:, 1] - xy[1])
+    return t, np.hypot(foot[:, 0] - xy[0], foot[:, 1] - xy[1])
+
+
+def _nearest_on_segments(path_xy: np.ndarray, xy: np.ndarray) -> tuple[int, float, float]:
+    """Nearest point of a polyline to ``xy``: (segment index, t in [0, 1], distance)."""
+    t, dist = _segment_feet(path_xy, xy)
     j = int(np.argmin(dist))
     return j, float(t[j]), float(dist[j])
+
+
+def _nearest_reusing(
+    path_xy: np.ndarray, lo: int, hi: int, xy: np.ndarray, feet: tuple | None
+) -> tuple[int, float]:
+    """:func:`_nearest_on_segments` of ``path_xy[lo:hi]`` (segment index from ``lo``, t),
+    with the feet of segments ``c_lo..c_hi - 2`` from ``feet = (c_lo, c_hi, t, dist)``
+    (the same ``xy``) taken instead of computed again where ``c_lo <= lo < c_hi - 1``
+    and ``c_hi <= hi``: each segment's numbers are its own, so the same answer."""
+    if feet is not None:
+        c_lo, c_hi, t_c, d_c = feet
+        if c_lo <= lo < c_hi - 1 and c_hi <= hi:
+            t, dist = t_c[lo - c_lo :], d_c[lo - c_lo :]
+            if hi > c_hi:  # the segments from c_hi - 1 on
+                t_x, d_x = _segment_feet(path_xy[c_hi - 1 : hi], xy)
+                t, dist = np.concatenate([t, t_x]), np.concatenate([dist, d_x])
+            j = int(np.argmin(dist))
+            return j, float(t[j])
+    j, t_j, _ = _nearest_on_segments(path_xy[lo:hi], xy)
+    return j, t_j
 
 
 def path_curvature_1pm(path_xy: np.ndarray, stencil_points: int) -> np.ndarray:
@@ -214,6 +240,8 @@ class PurePursuitController:
         self.vehicle = vehicle if vehicle is not None else VehicleModel()
         self._path: Path2D | None = None
         self._index = 0
+        #: (pose, path, feet) of the last :meth:`_advance_index`, for the speed limit
+        self._feet: tuple | None = None
         self._curvature_1pm = np.zeros(0)
         self._s_m = np.zeros(0)
         self.last_target_xy_map_m = np.zeros(2)
@@ -230,6 +258,7 @@ class PurePursuitController:
         return self._index
 
     def _set_path(self, path: Path2D, pose: Pose2D) -> None:
+        self._feet = None
         xy = path.xy_map_m
         s_old_m = self._s_m_old_car(pose)
         self._path = path
@@ -266,21 +295,29 @@ class PurePursuitController:
         return min(int(self._s_m.searchsorted(s_window_m)) + 2, len(self._s_m))
 
     def _advance_index(self, pose: Pose2D) -> None:
-        """Moves the nearest-segment index forward within a window of the path."""
-        window = self._path.xy_map_m[self._index : self._window_end()]
+        """Moves the nearest-segment index forward within a window of the path (and keeps
+        the window's feet for :meth:`_speed_limit_mps` at the same pose)."""
+        lo, hi = self._index, self._window_end()
+        window = self._path.xy_map_m[lo:hi]
         if len(window) >= 2:
-            self._index += _nearest_on_segments(window, np.array([pose.x_m, pose.y_m]))[0]
+            t, dist = _segment_feet(window, np.array([pose.x_m, pose.y_m]))
+            self._index += int(np.argmin(dist))
+            self._feet = (pose, self._path, (lo, hi, t, dist))
 
     def _speed_limit_mps(self, speed_mps: float, pose: Pose2D, lookahead_m: float) -> float:
         cfg = self.config
         xy = self._path.xy_map_m
         # The car's arc length: its nearest point in the window ahead of the index (not
         # the whole rest of the path, which on a closed track passes the car again).
-        window = xy[self._index : self._window_end()]
-        if len(window) >= 2:
-            j, t, _ = _nearest_on_segments(window, np.array([pose.x_m, pose.y_m]))
+        lo, hi = self._index, self._window_end()
+        if hi - lo >= 2:
+            f = self._feet
+            same = f is not None and f[0] is pose and f[1] is self._path
+            feet = self._feet[2] if same else None
+            j, t = _nearest_reusing(xy, lo, hi, np.array([pose.x_m, pose.y_m]), feet)
         else:
             j, t = 0, 0.0
+        self._feet = None
         i = self._index + j
         s_car_m = self._s_m[i] + t * (self._s_m[min(i + 1, len(xy) - 1)] - self._s_m[i])
         s_remaining_m = self._s_m[-1] - s_car_m
