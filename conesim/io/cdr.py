@@ -10,6 +10,7 @@ byte for byte against rosbags' serialiser.
 
 from __future__ import annotations
 
+import operator
 import struct
 from collections.abc import Callable
 from functools import lru_cache
@@ -18,6 +19,67 @@ from typing import Any
 import numpy as np
 
 from conesim.io import ros
+
+#: one piece of a :class:`Packer`'s record: constant bytes, or ``(i, code)``: the ``i``-th
+#: value, packed with struct code ``code``
+Piece = bytes | tuple[int, str]
+
+
+class Packer:
+    """A record of fixed layout (constant bytes and values in between) packed by one
+    ``struct`` call: :meth:`pack` / :meth:`pack_into` take the values, in their order,
+    as one tuple.
+
+    Args:
+        pieces: the record, in wire order (:data:`Piece`); a value may appear more than
+            once.
+    """
+
+    def __init__(self, pieces: list[Piece]) -> None:
+        self.pieces = [p for p in pieces if not isinstance(p, bytes) or p]
+        consts = [p for p in self.pieces if isinstance(p, bytes)]
+        fmt, where, k = ["<"], [], 0
+        for p in self.pieces:
+            if isinstance(p, bytes):
+                fmt.append(f"{len(p)}s")
+                where.append(k)
+                k += 1
+            else:
+                fmt.append(p[1])
+                where.append(len(consts) + p[0])
+        self.struct = struct.Struct("".join(fmt))
+        self.size = self.struct.size
+        self.consts = tuple(consts)
+        self._get = operator.itemgetter(*where) if len(where) > 1 else lambda t: (t[where[0]],)
+
+    def args(self, values: tuple) -> tuple:
+        """The ``struct`` arguments of ``values`` (the constants in between)."""
+        return self._get(self.consts + values)
+
+    def pack(self, values: tuple) -> bytes:
+        return self.struct.pack(*self._get(self.consts + values))
+
+    def pack_into(self, buf: bytearray, offset: int, values: tuple) -> None:
+        self.struct.pack_into(buf, offset, *self._get(self.consts + values))
+
+
+def shift(pieces: list[Piece], k: int) -> list[Piece]:
+    """``pieces`` with every value index moved on by ``k`` (``k`` values in front)."""
+    return [p if isinstance(p, bytes) else (p[0] + k, p[1]) for p in pieces]
+
+
+def _pieces(data: bytes, slots: list[tuple[int, int, str]]) -> list[Piece]:
+    """The pieces of ``data`` with ``(value index, offset, code)`` slots packed in."""
+    out: list[Piece] = []
+    pos = 0
+    for i, off, code in sorted(slots, key=lambda s: s[1]):
+        if off < pos:
+            raise ValueError("overlapping fields")
+        out.append(data[pos:off])
+        out.append((i, code))
+        pos = off + struct.calcsize("<" + code)
+    out.append(data[pos:])
+    return out
 
 
 class CdrTemplate:
@@ -45,24 +107,29 @@ class CdrTemplate:
         sentinels = _sentinels(fields, 0)
         data = bytes(ros.typestore().serialize_cdr(build(**sentinels), typename))
         self._template = data
-        self._slots: list[tuple[str, int, struct.Struct]] = []
-        for name, code in fields.items():
-            st = struct.Struct("<" + code)
-            needle = st.pack(sentinels[name])
+        self.fields = list(fields)
+        slots = []
+        for i, (name, code) in enumerate(fields.items()):
+            needle = struct.pack("<" + code, sentinels[name])
             want = (times or {}).get(name, 1)
             if data.count(needle) != want:
                 raise ValueError(f"{typename}: field {name} not found {want} times in the template")
             off = -1
             for _ in range(want):
                 off = data.index(needle, off + 1)
-                self._slots.append((name, off, st))
+                slots.append((i, off, code))
+        #: the message as pieces: its values are the fields, in ``fields``' order
+        self.pieces = _pieces(data, slots)
+        self.packer = Packer(self.pieces)
+        self.size = len(data)
 
     def fill(self, **values: float) -> bytes:
         """The serialised message with ``values``."""
-        buf = bytearray(self._template)
-        for name, off, st in self._slots:
-            st.pack_into(buf, off, values[name])
-        return bytes(buf)
+        return self.packer.pack(tuple(values[name] for name in self.fields))
+
+    def pack(self, *values: float) -> bytes:
+        """The serialised message with the fields' ``values``, in ``fields``' order."""
+        return self.packer.pack(values)
 
 
 def _time(sec: int, nanosec: int):
@@ -164,7 +231,37 @@ def _cloud_template(frame_id: str) -> CdrTemplate:
         return msg
 
     fields = {"sec": "i", "nanosec": "I", "width": "I", "row_step": "I"}
-    return CdrTemplate("sensor_msgs/msg/PointCloud2", build, fields)
+    tpl = CdrTemplate("sensor_msgs/msg/PointCloud2", build, fields)
+    tail = tpl.pieces[-1]
+    assert isinstance(tail, bytes) and tail.endswith(b"\0\0\0\0\x01"), (
+        "PointCloud2 no longer ends in data, is_dense"
+    )
+    return tpl
+
+
+def cloud_size(n: int, frame_id: str = "velodyne") -> int:
+    """The bytes of :func:`cloud_cdr` of ``n`` points."""
+    return _cloud_template(frame_id).size + n * ros.VELODYNE_DTYPE.itemsize
+
+
+def cloud_into(
+    buf: bytearray, offset: int, xyz_m, intensity, ring, t_s, frame_id: str = "velodyne"
+) -> None:
+    """:func:`cloud_cdr` written into ``buf[offset : offset + cloud_size(n)]`` (which
+    must be there)."""
+    t0 = ros.cloud_stamp_s(t_s)
+    n = len(xyz_m)
+    nbytes = n * ros.VELODYNE_DTYPE.itemsize
+    sec, nanosec = ros.sec_nanosec(t0)
+    tpl = _cloud_template(frame_id)
+    # the template of an empty cloud ends in the data's length (uint32 0) and is_dense
+    k = tpl.size - 5
+    tpl.packer.pack_into(buf, offset, (sec, nanosec, n, nbytes))
+    struct.pack_into("<I", buf, offset + k, nbytes)
+    pts = np.frombuffer(buf, ros.VELODYNE_DTYPE, count=n, offset=offset + k + 4)
+    ros.fill_points(pts, t0, xyz_m, intensity, ring, t_s)
+    del pts  # the buffer is exported while a view lives
+    buf[offset + k + 4 + nbytes] = 1  # is_dense
 
 
 def cloud_cdr(
@@ -174,26 +271,14 @@ def cloud_cdr(
     empty cloud, whose last fields are the data's length (uint32 0) and ``is_dense``,
     with the points filled in between, in place: into ``out`` (resized; returned) if
     given, else a new buffer."""
-    t0 = ros.cloud_stamp_s(t_s)
-    n = len(xyz_m)
-    nbytes = n * ros.VELODYNE_DTYPE.itemsize
-    sec, nanosec = ros.sec_nanosec(t0)
-    head = _cloud_template(frame_id).fill(sec=sec, nanosec=nanosec, width=n, row_step=nbytes)
-    assert head[-5:] == b"\0\0\0\0\x01", "PointCloud2 no longer ends in data, is_dense"
-    k = len(head) - 5
-    size = k + 4 + nbytes + 1
+    size = cloud_size(len(xyz_m), frame_id)
     if out is None:
         out = bytearray(size)
     elif len(out) > size:
         del out[size:]
     else:
         out.extend(bytes(size - len(out)))
-    out[:k] = head[:k]
-    struct.pack_into("<I", out, k, nbytes)
-    out[-1] = head[-1]
-    pts = np.frombuffer(out, ros.VELODYNE_DTYPE, count=n, offset=k + 4)
-    ros.fill_points(pts, t0, xyz_m, intensity, ring, t_s)
-    del pts  # the buffer is exported while a view lives
+    cloud_into(out, 0, xyz_m, intensity, ring, t_s, frame_id)
     return out
 
 
@@ -212,6 +297,8 @@ def pose_values(t_s: float, x_m: float, y_m: float, yaw_rad: float) -> dict[str,
 
 
 # -- messages that end in a sequence ----------------------------------------------------------
+#: up to this many elements a sequence is packed element by element, beyond with numpy
+ROWS_MAX = 64
 _NP_CODES = {"d": "<f8", "f": "<f4", "i": "<i4", "I": "<u4"}
 
 
@@ -301,6 +388,32 @@ class CdrSeqTemplate:
         self._dtype = np.dtype(
             {"names": names, "formats": formats, "offsets": offsets, "itemsize": len(block)}
         )
+        # fill_rows: the head, and each element by where it falls, packed by struct
+        index = {name: i for i, name in enumerate(element)}
+
+        def packer(part: bytes, fields: dict[str, str], idx: dict[str, int]) -> Packer:
+            slots = [(idx[n], off, c) for n, off, c in _slots(part, fields, values, typename)]
+            return Packer(_pieces(part, slots))
+
+        self._head_packer = packer(prefix, head, {name: i for i, name in enumerate(head)})
+        self._row_packers = [
+            packer(body[j + 1][len(body[j]) :], element, index) for j in range(a)
+        ] + [
+            packer(block[self._offsets[j] : self._offsets[j + 1]], element, index) for j in range(k)
+        ]
+
+    def fill_rows(self, rows: list[tuple], head: tuple = ()) -> bytes:
+        """The serialised message with one element a row: each row the element's values
+        in the element keywords' order, ``head`` the message's (the same bytes as
+        :meth:`fill`; faster for a few dozen elements, slower for hundreds)."""
+        n = len(rows)
+        out = [self._head_packer.pack(head), struct.pack("<I", n)]
+        pk, a, k = self._row_packers, self._lead, self._k
+        for j, row in enumerate(rows[:a]):
+            out.append(pk[j].pack(row))
+        for j in range(a, n):
+            out.append(pk[a + (j - a) % k].pack(rows[j]))
+        return b"".join(out)
 
     def fill(self, n: int, columns: dict[str, Any], **head: float) -> bytes:
         """The serialised message with ``n`` elements: ``columns`` maps each element
@@ -432,6 +545,17 @@ def markers_bytes(tpl: CdrSeqTemplate, t_s: float, xy_m: np.ndarray, classes: li
     M = ros.T("visualization_msgs/msg/Marker")
     xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
     n = len(xy) + 1
+    if len(classes) != len(xy):
+        raise ValueError(f"{len(xy)} cones, {len(classes)} classes")
+    if n <= ROWS_MAX:  # a few cones: packed one by one (~10x faster than numpy)
+        s, ns = ros.sec_nanosec(t_s)
+        rows = [(s, ns, s, ns, 0, M.DELETEALL, 0.0, 0.0, *ros.CONE_COLOURS["cone"])]
+        colour = ros.CONE_COLOURS
+        rows += [
+            (s, ns, s, ns, i, M.ADD, x, y, *colour[c])
+            for i, ((x, y), c) in enumerate(zip(xy.tolist(), classes, strict=True))
+        ]
+        return tpl.fill_rows(rows)
     rgba = np.array([ros.CONE_COLOURS["cone"]] + [ros.CONE_COLOURS[c] for c in classes])
     sec, nanosec = ros.sec_nanosec(t_s)
     cols = {

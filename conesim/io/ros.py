@@ -228,9 +228,20 @@ def cloud_stamp_s(t_s) -> float:
     return to_ns(float(np.min(t_s))) * 1e-9 if len(t_s) else 0.0
 
 
+#: x, y and z of :data:`VELODYNE_DTYPE` as one field
+_XYZ = np.dtype(
+    {
+        "names": ["xyz"],
+        "formats": [("<f4", (3,))],
+        "offsets": [0],
+        "itemsize": VELODYNE_DTYPE.itemsize,
+    }
+)
+
+
 def fill_points(pts: np.ndarray, t0: float, xyz_m, intensity, ring, t_s) -> np.ndarray:
     """``pts`` (:data:`VELODYNE_DTYPE`, one a point) filled; returns it."""
-    pts["x"], pts["y"], pts["z"] = xyz_m[:, 0], xyz_m[:, 1], xyz_m[:, 2]
+    pts.view(_XYZ)["xyz"] = xyz_m  # one copy for x, y and z
     pts["intensity"] = intensity
     pts["ring"] = ring
     pts["time"] = np.asarray(t_s, dtype=np.float64) - t0
