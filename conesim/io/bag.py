@@ -87,9 +87,10 @@ class BagRecorder:
         self._cloud_stamp_s = None
         self._tpl: dict[str, cdr.CdrTemplate] = {}
         self._pending_frame: tuple[float, Any] | None = None
-        #: every scan's CDR is built in this one buffer (the writer copies it at once,
-        #: on whichever thread builds it): no fresh pages for each scan
-        self._cloud_buf = bytearray()
+        #: the topics written (of the groups in ``config.topics``)
+        self._topics = {t for t, g in _GROUP.items() if g in self.groups}
+        #: of the stack's inputs (fixed once it is built; set at attach)
+        self._vio = self._cloud_tapped = self._pose_truth = False
         #: wall time the run's own thread spent recording (s): rendering the frames,
         #: handing messages to the writer (``writer.busy_s``: the writer's time, part of
         #: this one unless the writer has its thread), attaching and closing
@@ -98,7 +99,7 @@ class BagRecorder:
         self.camera_s = 0.0
 
     def on(self, topic: str) -> bool:
-        return _GROUP.get(topic) in self.groups
+        return topic in self._topics
 
     # -- wiring ----------------------------------------------------------------------------
     def attach(self, loop: Any) -> None:
@@ -119,6 +120,10 @@ class BagRecorder:
             "/gnss/fix": cdr.navsat_template(),
         }
         a = loop.autonomy
+        inputs = a.inputs
+        self._vio = "vio" in inputs
+        self._cloud_tapped = "cloud" in inputs
+        self._pose_truth = "pose_truth" in inputs
         self._inner_tap = a.tap
         a.tap = self._tap
         self.writer.write("/conesim/stack_config", 0.0, ros.string_msg(_config_json(loop)))
@@ -146,56 +151,55 @@ class BagRecorder:
         self.busy_s += time.perf_counter() - t0
 
     def _record_call(self, name: str, args: tuple) -> None:
-        now = float(self._loop.world.data.time)
         if name == "command":
             self._cmd_t_s, self._speed_mps = float(args[0]), float(args[1])
             self._after_update(self._cmd_t_s)
             return
         if name in ("update", "on_detections"):
             return
+        now = float(self._loop.world.data.time)
         msg = args[0]
+        topics = self._topics
         if isinstance(msg, PointCloud):
-            if self.on("/velodyne_points"):
-                self.writer.submit(
-                    "/velodyne_points",
-                    now,
-                    cdr.cloud_cdr,
-                    msg.xyz_m,
-                    msg.intensity,
-                    msg.ring,
-                    msg.t_s,
-                    "velodyne",
-                    self._cloud_buf,
-                )
+            if "/velodyne_points" in topics:
+                self._write_cloud(now, msg)
         elif isinstance(msg, WheelOdometry):
-            if self.on("/vehicle/wheel_odometry"):
+            if "/vehicle/wheel_odometry" in topics:
                 sec, nanosec = ros.sec_nanosec(msg.t_s)
-                vals = {
-                    "sec": sec,
-                    "nanosec": nanosec,
-                    "steer": msg.steer_rad,
-                    "speed": msg.speed_mps,
-                }
                 tpl = self._tpl["/vehicle/wheel_odometry"]
-                self.writer.submit("/vehicle/wheel_odometry", now, cdr.fill, tpl, vals)
+                self.writer.put(
+                    "/vehicle/wheel_odometry", now, tpl, sec, nanosec, msg.steer_rad, msg.speed_mps
+                )
         elif isinstance(msg, GnssFix):
-            if self.on("/gnss/fix"):
+            if "/gnss/fix" in topics:
                 vals = cdr.navsat_values(msg.t_s, msg.x_m, msg.y_m, msg.std_m)
-                self.writer.submit("/gnss/fix", now, cdr.fill, self._tpl["/gnss/fix"], vals)
+                tpl = self._tpl["/gnss/fix"]
+                self.writer.put("/gnss/fix", now, tpl, *(vals[f] for f in tpl.fields))
         elif isinstance(msg, PoseMeasurement):
-            vio = "vio" in self._loop.autonomy.inputs
-            topic = "/vio/odom" if vio else "/ground_truth/odom"
-            if self.on(topic):
+            topic = "/vio/odom" if self._vio else "/ground_truth/odom"
+            if topic in topics:
                 p = msg.pose
-                speed = 0.0 if vio else float(self._loop.world.vehicle_speed_mps())
-                self._write_pose(topic, now, msg.t_s, p.x_m, p.y_m, p.yaw_rad, speed)
+                speed = 0.0 if self._vio else float(self._loop.world.vehicle_speed_mps())
+                sec, nanosec = ros.sec_nanosec(msg.t_s)
+                qz, qw = ros.yaw_zw(p.yaw_rad)
+                self.writer.put(
+                    topic, now, self._tpl[topic], sec, nanosec, p.x_m, p.y_m, qz, qw, speed
+                )
 
-    def _write_pose(self, topic: str, log_t_s: float, t_s: float, x, y, yaw, v) -> None:
-        """An Odometry (or, on /tf, a transform) through its CDR template."""
-        vals = cdr.pose_values(t_s, x, y, yaw)
-        if topic != "/tf":
-            vals["v"] = v
-        self.writer.submit(topic, log_t_s, cdr.fill, self._tpl[topic], vals)
+    def _write_cloud(self, t_s: float, cloud: Any) -> None:
+        """A scan, its CDR written straight into the bag's chunk."""
+        size = cdr.cloud_size(len(cloud.xyz_m), "velodyne")
+        self.writer.submit_into(
+            "/velodyne_points",
+            t_s,
+            size,
+            cdr.cloud_into,
+            cloud.xyz_m,
+            cloud.intensity,
+            cloud.ring,
+            cloud.t_s,
+            "velodyne",
+        )
 
     def _after_update(self, t_s: float) -> None:
         """At ``command(t)``: the stack has updated at ``t``, physics has not moved."""
@@ -221,7 +225,7 @@ class BagRecorder:
             self._write_odom(t_s)
         if a.batches != self._batches:
             self._batches = a.batches
-            if self.on("/cones/detections"):
+            if "/cones/detections" in self._topics:
                 xy = np.array([d.xy_base_m for d in a.last_detections]).reshape(-1, 2)
                 self.writer.submit(
                     "/cones/detections",
@@ -248,16 +252,24 @@ class BagRecorder:
                 self.writer.submit("/path", t_s, cdr.path_cdr, t_s, "map", xy)
 
     def _write_odom(self, t_s: float) -> None:
+        """``/odom``, ``/tf`` (the estimate) and ``/ground_truth/odom`` at ``t_s``."""
         loop, a = self._loop, self._loop.autonomy
+        topics, put = self._topics, self.writer.put
+        sec, nanosec = ros.sec_nanosec(t_s)
         p = a.pose
-        if self.on("/odom"):
-            self._write_pose("/odom", t_s, t_s, p.x_m, p.y_m, p.yaw_rad, self._speed_mps)
-        if self.on("/tf"):
-            self._write_pose("/tf", t_s, t_s, p.x_m, p.y_m, p.yaw_rad, 0.0)
-        if self.on("/ground_truth/odom") and "pose_truth" not in a.inputs:
+        if "/odom" in topics or "/tf" in topics:
+            qz, qw = ros.yaw_zw(p.yaw_rad)
+            if "/odom" in topics:
+                tpl = self._tpl["/odom"]
+                put("/odom", t_s, tpl, sec, nanosec, p.x_m, p.y_m, qz, qw, self._speed_mps)
+            if "/tf" in topics:
+                put("/tf", t_s, self._tpl["/tf"], sec, nanosec, p.x_m, p.y_m, qz, qw)
+        if "/ground_truth/odom" in topics and not self._pose_truth:
             g = loop.world.vehicle_pose()
             v = float(loop.world.vehicle_speed_mps())
-            self._write_pose("/ground_truth/odom", t_s, t_s, g.x_m, g.y_m, g.yaw_rad, v)
+            qz, qw = ros.yaw_zw(g.yaw_rad)
+            tpl = self._tpl["/ground_truth/odom"]
+            put("/ground_truth/odom", t_s, tpl, sec, nanosec, g.x_m, g.y_m, qz, qw, v)
 
     def _write_camera(self, t_s: float) -> None:
         """Takes the frame: drawn and encoded on the camera's snapshot thread, written at
@@ -333,32 +345,17 @@ class BagRecorder:
         if (
             loop.new_cloud
             and cloud is not None
-            and "cloud" not in loop.autonomy.inputs
-            and self.on("/velodyne_points")
+            and not self._cloud_tapped
+            and "/velodyne_points" in self._topics
             and cloud.stamp_s != self._cloud_stamp_s
         ):
             self._cloud_stamp_s = cloud.stamp_s
-            self.writer.submit(
-                "/velodyne_points",
-                cloud.stamp_s,
-                cdr.cloud_cdr,
-                cloud.xyz_m,
-                cloud.intensity,
-                cloud.ring,
-                cloud.t_s,
-                "velodyne",
-                self._cloud_buf,
-            )
-        if self.on("/cmd"):
+            self._write_cloud(cloud.stamp_s, cloud)
+        if "/cmd" in self._topics:
             c = loop.last_command
-            sec, nanosec = ros.sec_nanosec(self._cmd_t_s)
-            vals = {
-                "sec": sec,
-                "nanosec": nanosec,
-                "steer": c.steer_rad,
-                "speed": c.speed_mps,
-            }
-            self.writer.submit("/cmd", self._cmd_t_s, cdr.fill, self._tpl["/cmd"], vals)
+            t_s = self._cmd_t_s
+            sec, nanosec = ros.sec_nanosec(t_s)
+            self.writer.put("/cmd", t_s, self._tpl["/cmd"], sec, nanosec, c.steer_rad, c.speed_mps)
 
     def close(self) -> Path:
         """Finishes the bag; returns its path."""

@@ -24,7 +24,8 @@ from rosbags.rosbag2 import Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.rosbag2.storage_mcap import McapWriter, PendingChunk
 
-from conesim.io import ros
+from conesim.io import cdr, ros
+from conesim.io.cdr import CdrTemplate
 
 #: topic -> message type of everything a bag may hold
 TOPICS = {
@@ -205,6 +206,62 @@ class _Mcap(McapWriter):
         if bio.tell() > CHUNK_BYTES:
             self.close_chunk()
 
+    def write_into(
+        self,
+        connection: Any,
+        timestamp: int,
+        size: int,
+        fill: Callable[..., None],
+        args: tuple,
+    ) -> None:
+        """:meth:`write` of a ``size``-byte message that ``fill(buf, offset, *args)``
+        writes into the chunk's buffer itself (no copy). A ``fill`` that raises leaves
+        nothing written."""
+        self._reserve(connection, timestamp, size)
+        records: _Chunk = self.chunk.bio  # type: ignore[assignment]
+        fill(records.buf, records.n + _MESSAGE.size, *args)
+        self._commit(connection, timestamp, size)
+
+    def write_packed(self, connection: Any, timestamp: int, packer: Any, values: tuple) -> None:
+        """:meth:`write` of a record whose :class:`~conesim.io.cdr.Packer` packs the
+        Message record's header (its values: ``timestamp`` twice) and the message in
+        one call into the chunk's buffer, from ``(timestamp, *values)``."""
+        records: _Chunk = self.chunk.bio  # type: ignore[assignment]
+        end = records.n + packer.size
+        if end > len(records.buf):
+            records.buf.extend(bytes(end - len(records.buf)))
+        packer.pack_into(records.buf, records.n, (timestamp, *values))
+        self._commit(connection, timestamp, packer.size - _MESSAGE.size)
+
+    def _reserve(self, connection: Any, timestamp: int, size: int) -> None:
+        """Room in the chunk's buffer for a message of ``size`` bytes, and its header."""
+        records: _Chunk = self.chunk.bio  # type: ignore[assignment]
+        end = records.n + _MESSAGE.size + size
+        if end > len(records.buf):
+            records.buf.extend(bytes(end - len(records.buf)))
+        _MESSAGE.pack_into(
+            records.buf, records.n, 0x05, 22 + size, connection.id, 0, timestamp, timestamp
+        )
+
+    def _commit(self, connection: Any, timestamp: int, size: int) -> None:
+        """The bookkeeping of :meth:`write` for a message already in the chunk's buffer."""
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        cid = connection.id
+        self.channel_stats[cid] += 1
+        chunk = self.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        records: _Chunk = chunk.bio  # type: ignore[assignment]
+        chunk.msgs[cid].append((timestamp, records.n))
+        records.n += _MESSAGE.size + size
+        if records.n > CHUNK_BYTES:
+            self.close_chunk()
+
     def close_chunk(self) -> None:
         chunk = self.chunk
         size = chunk.bio.tell()
@@ -253,6 +310,19 @@ class _Writer(Writer):
 
     def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
         self.storage.write(connection, timestamp, data)
+        self._count(connection, timestamp)
+
+    def write_into(self, connection: Any, timestamp: int, size: int, fill, args) -> None:
+        """:meth:`_Mcap.write_into` (MCAP storage only)."""
+        self.storage.write_into(connection, timestamp, size, fill, args)
+        self._count(connection, timestamp)
+
+    def write_packed(self, connection: Any, timestamp: int, packer: Any, values: tuple) -> None:
+        """:meth:`_Mcap.write_packed` (MCAP storage only)."""
+        self.storage.write_packed(connection, timestamp, packer, values)
+        self._count(connection, timestamp)
+
+    def _count(self, connection: Any, timestamp: int) -> None:
         self.counts[connection.id] += 1
         if timestamp < self.min_timestamp:
             self.min_timestamp = timestamp
@@ -343,8 +413,15 @@ class BagWriter:
         self._queue: queue.Queue | None = None
         self._batch: list[tuple] = []
         self._thread: threading.Thread | None = None
+        #: put's topics: (connection, packer, template), or False: through submit
+        self._fast: dict[str, Any] = {}
+        #: submit_into's buffer where the storage is not written straight
+        self._scratch = bytearray()
+        #: messages go straight into the MCAP chunks (serial MCAP storage)
+        self._direct = False
         if not threaded:
             self._open()
+            self._direct = isinstance(self._writer.storage, _Mcap)
             return
         # sqlite3 objects live in the thread that made them: the writer thread opens it
         self._queue = queue.Queue(self.QUEUE_SIZE)
@@ -384,6 +461,78 @@ class BagWriter:
             batch, self._batch = self._batch, []
             self._queue.put(batch)
 
+    def put(self, topic: str, t_s: float, tpl: CdrTemplate, *values: float) -> None:
+        """Writes ``tpl``'s message with its fields' ``values`` (:meth:`CdrTemplate.pack`)
+        on ``topic`` at ``t_s``: on serial MCAP storage packed straight into the chunk,
+        header and all, by one ``struct`` call; else through :meth:`submit`. The same
+        bytes either way.
+
+        Raises:
+            RuntimeError: as :meth:`submit`.
+        """
+        fast = self._fast.get(topic)
+        if fast is None or (fast is not False and fast[2] is not tpl):
+            fast = self._fast_path(topic, tpl)
+        if fast is False:
+            self.submit(topic, t_s, _pack, tpl, values)
+            return
+        t0 = time.perf_counter()
+        if self.closed:
+            raise RuntimeError(f"bag writer: {self.path} is closed")
+        conn, packer, _ = fast
+        self._writer.write_packed(conn, round(t_s * 1e9), packer, values)
+        self.counts[topic] += 1
+        self.bytes[topic] += tpl.size
+        dt = time.perf_counter() - t0
+        self.busy_s += dt
+        self.busy_by_topic_s[topic] += dt
+
+    def _fast_path(self, topic: str, tpl: CdrTemplate) -> Any:
+        """``(connection, packer, tpl)`` of :meth:`put` on ``topic``, or False (the
+        storage is not written straight)."""
+        if not self._direct:
+            self._fast[topic] = False
+            return False
+        conn = self._connection(topic)
+        head = struct.pack("<BQHI", 0x05, 22 + tpl.size, conn.id, 0)
+        packer = cdr.Packer([head, (0, "Q"), (0, "Q"), *cdr.shift(tpl.pieces, 1)])
+        self._fast[topic] = fast = (conn, packer, tpl)
+        return fast
+
+    def submit_into(
+        self, topic: str, t_s: float, size: int, fill: Callable[..., None], *args: Any
+    ) -> None:
+        """Writes a ``size``-byte message that ``fill(buf, offset, *args)`` writes into
+        ``buf[offset : offset + size]``: on serial MCAP storage straight into the chunk
+        (a 254 kB scan is not copied); else built in a buffer used again (the storage
+        copies it) through :meth:`submit`. The arguments must not change afterwards.
+
+        Raises:
+            RuntimeError: as :meth:`submit`.
+        """
+        if not self._direct:
+            self.submit(topic, t_s, _filled, self._scratch, size, fill, args)
+            return
+        t0 = time.perf_counter()
+        if self.closed:
+            raise RuntimeError(f"bag writer: {self.path} is closed")
+        conn = self._connection(topic)
+        self._writer.write_into(conn, round(t_s * 1e9), size, fill, args)
+        self.counts[topic] += 1
+        self.bytes[topic] += size
+        dt = time.perf_counter() - t0
+        self.busy_s += dt
+        self.busy_by_topic_s[topic] += dt
+
+    def _connection(self, topic: str) -> Any:
+        conn = self._conns.get(topic)
+        if conn is None:
+            conn = self._writer.add_connection(topic, TOPICS[topic], typestore=ros.typestore())
+            self._conns[topic] = conn
+            self.counts[topic] = self.bytes[topic] = 0
+            self.busy_by_topic_s[topic] = 0.0
+        return conn
+
     def write(self, topic: str, t_s: float, msg: Any) -> None:
         """Writes ``msg`` on ``topic`` with bag time ``t_s`` (sim seconds)."""
         self.submit(topic, t_s, _same, msg)
@@ -396,16 +545,13 @@ class BagWriter:
         t0 = time.perf_counter()
         msg = build(*args)
         data = msg if isinstance(msg, bytes | bytearray | memoryview) else _serialize(msg, topic)
-        conn = self._conns.get(topic)
-        if conn is None:
-            conn = self._writer.add_connection(topic, TOPICS[topic], typestore=ros.typestore())
-            self._conns[topic] = conn
+        conn = self._connection(topic)
         self._writer.write(conn, ros.to_ns(t_s), data)
-        self.counts[topic] = self.counts.get(topic, 0) + 1
-        self.bytes[topic] = self.bytes.get(topic, 0) + len(data)
+        self.counts[topic] += 1
+        self.bytes[topic] += len(data)
         dt = time.perf_counter() - t0
         self.busy_s += dt
-        self.busy_by_topic_s[topic] = self.busy_by_topic_s.get(topic, 0.0) + dt
+        self.busy_by_topic_s[topic] += dt
 
     def _work(self, opened: threading.Event) -> None:
         """The writer thread: opens the storage, writes batches in order until None,
@@ -466,6 +612,20 @@ class BagWriter:
 
 def _same(x: Any) -> Any:
     return x
+
+
+def _pack(tpl: CdrTemplate, values: tuple) -> bytes:
+    return tpl.packer.pack(values)
+
+
+def _filled(buf: bytearray, size: int, fill: Callable[..., None], args: tuple) -> bytearray:
+    """``buf``, resized to ``size`` bytes, filled by ``fill(buf, 0, *args)``."""
+    if len(buf) > size:
+        del buf[size:]
+    else:
+        buf.extend(bytes(size - len(buf)))
+    fill(buf, 0, *args)
+    return buf
 
 
 def _serialize(msg: Any, topic: str) -> bytes | memoryview:
