@@ -228,20 +228,21 @@ def cloud_stamp_s(t_s) -> float:
     return to_ns(float(np.min(t_s))) * 1e-9 if len(t_s) else 0.0
 
 
-#: x, y and z of :data:`VELODYNE_DTYPE` as one field
-_XYZ = np.dtype(
-    {
-        "names": ["xyz"],
-        "formats": [("<f4", (3,))],
-        "offsets": [0],
-        "itemsize": VELODYNE_DTYPE.itemsize,
-    }
+#: x, y and z of :data:`VELODYNE_DTYPE` as one 12-byte field (numpy copies a float32 field
+#: of these unaligned 22-byte points ~3x slower than 12 bytes of void)
+_XYZ_BYTES = np.dtype(
+    {"names": ["xyz"], "formats": ["V12"], "offsets": [0], "itemsize": VELODYNE_DTYPE.itemsize}
 )
+_F4 = np.dtype("<f4")
 
 
 def fill_points(pts: np.ndarray, t0: float, xyz_m, intensity, ring, t_s) -> np.ndarray:
     """``pts`` (:data:`VELODYNE_DTYPE`, one a point) filled; returns it."""
-    pts.view(_XYZ)["xyz"] = xyz_m  # one copy for x, y and z
+    xyz = np.asarray(xyz_m)
+    if xyz.dtype == _F4 and xyz.ndim == 2 and xyz.shape[1] == 3 and xyz.flags.c_contiguous:
+        pts.view(_XYZ_BYTES)["xyz"] = xyz.view("V12").reshape(len(xyz))  # the same bytes
+    else:
+        pts["x"], pts["y"], pts["z"] = xyz[:, 0], xyz[:, 1], xyz[:, 2]
     pts["intensity"] = intensity
     pts["ring"] = ring
     pts["time"] = np.asarray(t_s, dtype=np.float64) - t0
