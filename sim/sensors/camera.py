@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -198,7 +199,9 @@ class Camera:
         self._lut = np.arange(256, dtype=np.uint8)
         self._snap_scene: mujoco.MjvScene | None = None
         self._snap_pool: ThreadPoolExecutor | None = None
-        self._snap_pending: Future | None = None
+        #: set once the snapshot thread has drawn and let go of the GL context (its
+        #: JPEG encode may still be running)
+        self._snap_pending: threading.Event | None = None
         # The GL context now, not on the first crop: its setup (~0.25 s: llvmpipe
         # compiles its shaders, MuJoCo uploads every mesh and texture) is the camera's
         # construction, and a broken EGL setup fails here.
@@ -412,22 +415,30 @@ class Camera:
         self._scene(w, h, full, scene)
         gl.release()
 
+        drawn = threading.Event()
+
         def draw() -> Any:
             try:
                 raw = gl.render(scene, (w, h))
             finally:
                 gl.release()
+                drawn.set()
             return finish(raw)
 
         assert self._snap_pool is not None
-        self._snap_pending = self._snap_pool.submit(draw)
-        return self._snap_pending
+        fut = self._snap_pool.submit(draw)
+        fut.add_done_callback(lambda _: drawn.set())  # also if it never ran (cancelled)
+        self._snap_pending = drawn
+        return fut
 
     def _wait_snapshot(self) -> None:
-        """Waits for the snapshot thread's render (its error is the future's)."""
+        """Waits until the snapshot thread has drawn its frame and let go of the GL
+        context and the snapshot scene, not for ``then`` (the frame's JPEG encode): the
+        run's next render waited for the encode too, ~2 ms of the 2-4 ms it waited a frame
+        (slalom_10). Its error is the future's."""
         pending, self._snap_pending = self._snap_pending, None
         if pending is not None:
-            pending.exception()
+            pending.wait()
 
     def clip_box(self, box_px: np.ndarray) -> tuple[int, int, int, int]:
         """A box ``u0, v0, u1, v1`` clipped to the image (may be empty)."""
