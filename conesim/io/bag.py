@@ -50,6 +50,9 @@ _GROUP = {
 }
 
 
+#: the stack's calls the recorder writes nothing for (its detections: from the loop)
+_UNRECORDED = frozenset({"update", "on_detections"})
+
 #: a camera frame is written this long (sim s) after it was taken, or earlier at the
 #: next frame or the close: meanwhile its snapshot thread draws and encodes it
 FRAME_WRITE_DELAY_S = 0.1
@@ -146,6 +149,8 @@ class BagRecorder:
     def _tap(self, name: str, args: tuple) -> None:
         if self._inner_tap is not None:
             self._inner_tap(name, args)
+        if name in _UNRECORDED:
+            return
         t0 = time.perf_counter()
         self._record_call(name, args)
         self.busy_s += time.perf_counter() - t0
@@ -155,7 +160,7 @@ class BagRecorder:
             self._cmd_t_s, self._speed_mps = float(args[0]), float(args[1])
             self._after_update(self._cmd_t_s)
             return
-        if name in ("update", "on_detections"):
+        if name in _UNRECORDED:
             return
         now = float(self._loop.world.data.time)
         msg = args[0]

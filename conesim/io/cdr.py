@@ -50,17 +50,18 @@ class Packer:
         self.struct = struct.Struct("".join(fmt))
         self.size = self.struct.size
         self.consts = tuple(consts)
-        self._get = operator.itemgetter(*where) if len(where) > 1 else lambda t: (t[where[0]],)
+        #: ``consts + values`` -> the struct's arguments
+        self.get = operator.itemgetter(*where) if len(where) > 1 else lambda t: (t[where[0]],)
 
     def args(self, values: tuple) -> tuple:
         """The ``struct`` arguments of ``values`` (the constants in between)."""
-        return self._get(self.consts + values)
+        return self.get(self.consts + values)
 
     def pack(self, values: tuple) -> bytes:
-        return self.struct.pack(*self._get(self.consts + values))
+        return self.struct.pack(*self.get(self.consts + values))
 
     def pack_into(self, buf: bytearray, offset: int, values: tuple) -> None:
-        self.struct.pack_into(buf, offset, *self._get(self.consts + values))
+        self.struct.pack_into(buf, offset, *self.get(self.consts + values))
 
 
 def shift(pieces: list[Piece], k: int) -> list[Piece]:

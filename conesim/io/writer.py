@@ -226,12 +226,28 @@ class _Mcap(McapWriter):
         """:meth:`write` of a record whose :class:`~conesim.io.cdr.Packer` packs the
         Message record's header (its values: ``timestamp`` twice) and the message in
         one call into the chunk's buffer, from ``(timestamp, *values)``."""
-        records: _Chunk = self.chunk.bio  # type: ignore[assignment]
-        end = records.n + packer.size
-        if end > len(records.buf):
-            records.buf.extend(bytes(end - len(records.buf)))
-        packer.pack_into(records.buf, records.n, (timestamp, *values))
-        self._commit(connection, timestamp, packer.size - _MESSAGE.size)
+        # :meth:`_commit` written out: this runs 200 times a second of sim
+        chunk = self.chunk
+        records: _Chunk = chunk.bio  # type: ignore[assignment]
+        buf, n = records.buf, records.n
+        end = n + packer.size
+        if end > len(buf):
+            buf.extend(bytes(end - len(buf)))
+        packer.struct.pack_into(buf, n, *packer.get(packer.consts + (timestamp, *values)))
+        if timestamp < self.message_start_time:
+            self.message_start_time = timestamp
+        if timestamp > self.message_end_time:
+            self.message_end_time = timestamp
+        cid = connection.id
+        self.channel_stats[cid] += 1
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        chunk.msgs[cid].append((timestamp, n))
+        records.n = end
+        if end > CHUNK_BYTES:
+            self.close_chunk()
 
     def _reserve(self, connection: Any, timestamp: int, size: int) -> None:
         """Room in the chunk's buffer for a message of ``size`` bytes, and its header."""
@@ -320,7 +336,11 @@ class _Writer(Writer):
     def write_packed(self, connection: Any, timestamp: int, packer: Any, values: tuple) -> None:
         """:meth:`_Mcap.write_packed` (MCAP storage only)."""
         self.storage.write_packed(connection, timestamp, packer, values)
-        self._count(connection, timestamp)
+        self.counts[connection.id] += 1
+        if timestamp < self.min_timestamp:
+            self.min_timestamp = timestamp
+        if timestamp > self.max_timestamp:
+            self.max_timestamp = timestamp
 
     def _count(self, connection: Any, timestamp: int) -> None:
         self.counts[connection.id] += 1
