@@ -184,7 +184,8 @@ class BagRecorder:
             topic = "/vio/odom" if self._vio else "/ground_truth/odom"
             if topic in topics:
                 p = msg.pose
-                speed = 0.0 if self._vio else float(self._loop.world.vehicle_speed_mps())
+                # the loop's truth: read once per physics state (the pose sensor's)
+                speed = 0.0 if self._vio else float(self._loop.truth()[1])
                 sec, nanosec = ros.sec_nanosec(msg.t_s)
                 qz, qw = ros.yaw_zw(p.yaw_rad)
                 self.writer.put(
@@ -270,8 +271,8 @@ class BagRecorder:
             if "/tf" in topics:
                 put("/tf", t_s, self._tpl["/tf"], sec, nanosec, p.x_m, p.y_m, qz, qw)
         if "/ground_truth/odom" in topics and not self._pose_truth:
-            g = loop.world.vehicle_pose()
-            v = float(loop.world.vehicle_speed_mps())
+            g, v = loop.truth()  # read once per physics state (the loop's, the referee's)
+            v = float(v)
             qz, qw = ros.yaw_zw(g.yaw_rad)
             tpl = self._tpl["/ground_truth/odom"]
             put("/ground_truth/odom", t_s, tpl, sec, nanosec, g.x_m, g.y_m, qz, qw, v)
