@@ -51,3 +51,31 @@ def test_sensor_templates_match_rosbags_byte_for_byte():
         x, y, std = *rng.normal(scale=500, size=2), rng.uniform(0.01, 5)
         ref = ts.serialize_cdr(ros.navsat_fix(t_s, x, y, std), "sensor_msgs/msg/NavSatFix")
         assert fix.fill(**cdr.navsat_values(t_s, x, y, std)) == bytes(ref)
+
+
+def test_cloud_cdr_takes_any_xyz_layout_and_writes_at_an_offset():
+    ts = ros.typestore()
+    rng = np.random.default_rng(4)
+    n = 37
+    xyz = rng.normal(scale=20, size=(n, 3)).astype(np.float32)
+    inten, ring = rng.integers(0, 256, n).astype(np.uint8), rng.integers(0, 16, n)
+    fire_s = 12.5 + np.sort(rng.uniform(0, 0.1, n))
+    ref = bytes(
+        ts.serialize_cdr(ros.cloud_msg(xyz, inten, ring, fire_s), "sensor_msgs/msg/PointCloud2")
+    )
+    # float32 C order (copied as bytes), float64, Fortran order, a strided view
+    wide = np.zeros((n, 6), np.float32)
+    wide[:, ::2] = xyz
+    for x in (xyz, xyz.astype(np.float64), np.asfortranarray(xyz), wide[:, ::2]):
+        assert cdr.cloud_cdr(x, inten, ring, fire_s) == ref
+    assert cdr.cloud_size(n) == len(ref)
+    buf = bytearray(b"\xaa" * (len(ref) + 10))
+    cdr.cloud_into(buf, 3, xyz, inten, ring, fire_s)
+    assert buf[3 : 3 + len(ref)] == ref and buf[:3] == b"\xaa" * 3 and buf[-7:] == b"\xaa" * 7
+
+
+def test_cone_markers_need_one_class_a_cone():
+    import pytest
+
+    with pytest.raises(ValueError, match="2 cones, 1 classes"):
+        cdr.cone_markers_cdr(1.0, "map", "map", np.zeros((2, 2)), ["cone"])
