@@ -38,7 +38,7 @@ A recorder's frame (:meth:`Camera.snapshot_async`) can be drawn on a thread of i
 MuJoCo and llvmpipe release the GIL while they render, so the run goes on meanwhile. The
 scene is taken at the call, into a second ``MjvScene``; the GL context moves to that
 thread and back (EGL only; other backends render at the call), and every other render
-waits for it first.
+waits for its draw first (not for what ``then`` does with it: the recorder's JPEG encode).
 """
 
 from __future__ import annotations
