@@ -68,9 +68,11 @@ _SPLIT_MIN_RAYS = 4096  # fewer rays than twice this are cast in the calling thr
 #: and large batches, as each hand-off wakes the worker (~20 us on the loop's thread here,
 #: a futex and an inter-processor interrupt in the VM) and takes the GIL twice
 _OVERLAP_AT = (0.5, 0.875)
-#: the overlap is used only where a scan's static cast costs at least this (median of the
-#: first scans, cast serially): handing rays to a thread costs the loop's thread too
-_OVERLAP_MIN_S = 2e-3
+#: the overlap is used only where a scan's casts at its end cost at least this (median of
+#: the first scans, cast serially): handing rays to a thread costs the loop's thread too
+#: (two hand-offs a scan, in turns with threads = 1, 8 pairs of 10 s runs: slalom_10's
+#: ~1.3 ms, RTF 5.92 -> 6.50; busy_street's ~3.3 ms, 4.61 -> 4.68)
+_OVERLAP_MIN_S = 0.5e-3
 _PROBE_SCANS = 3
 
 _pool_lock = threading.Lock()
