@@ -192,6 +192,26 @@ def proxy_half_sizes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
     return half * (1.0 + _PROXY_PAD) + _PROXY_PAD
 
 
+def _lone_plane(model, data, geoms, tri_geom, tri_n, tris) -> tuple | None:
+    """The plane parameters of a set that is one plane's two triangles and nothing else,
+    where they share their normal and offset to the bit (so either triangle gives the
+    same float64 hit); None otherwise."""
+    if len(geoms) != 1 or len(tri_geom) != 2 or model.geom_type[geoms[0]] != _G.mjGEOM_PLANE:
+        return None
+    tri_c = np.einsum("ij,ij->i", tri_n, tris[:, 2])
+    if not (np.array_equal(tri_n[0], tri_n[1]) and tri_c[0] == tri_c[1]):
+        return None
+    g = int(geoms[0])
+    mat = data.geom_xmat[g].reshape(3, 3)
+    size = model.geom_size[g]
+    half = np.where(size[:2] > 0, size[:2], _PLANE_INF_M)
+    return (
+        tri_n[0].copy(), float(tri_c[0]), g, data.geom_xpos[g].copy(),
+        np.ascontiguousarray(mat[:, 0]), np.ascontiguousarray(mat[:, 1]),
+        float(half[0]), float(half[1]),
+    )  # fmt: skip
+
+
 def _scene(tris: np.ndarray) -> TriangleScene | None:
     return TriangleScene(tris) if len(tris) else None
 
@@ -254,6 +274,9 @@ class _GeomSet:
     #: bounding spheres of the geoms, centres (G, 3) and radii (G,), padded; None where
     #: one has none (a plane)
     spheres: tuple[np.ndarray, np.ndarray] | None = None
+    #: where the set is one plane and nothing else: (normal, offset, geom, centre, axis
+    #: u, axis v, half u, half v) for :func:`~sim.sensors.lidar_kernel.cast_plane`
+    plane: tuple | None = None
 
     @classmethod
     def build(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> _GeomSet:
@@ -300,6 +323,7 @@ class _GeomSet:
                 if len(geoms) and (model.geom_rbound[geoms] > 0).all()
                 else None
             ),
+            plane=_lone_plane(model, data, geoms, tri_geom, nrm, tris),
         )
 
     def cast(
@@ -332,13 +356,16 @@ class _GeomSet:
             0 if self.proxy is None else self.proxy.handle,
             self.curved, self.curved_type, self.curved_pose[0], self.curved_pose[1],
         )  # fmt: skip
+        kernel = lidar_kernel.cast_rays
+        if self.plane is not None:  # the same numbers, analytically (cast_plane)
+            kernel = lidar_kernel.cast_plane
+            args = (*args[:8], *self.plane)
         if threads < 2 or b - a < 2 * _SPLIT_MIN_RAYS:
-            lidar_kernel.cast_rays(a, b, 0, 1, *args)
+            kernel(a, b, 0, 1, *args)
             return
         pool = _pool(threads - 1)
-        futures = [pool.submit(lidar_kernel.cast_rays, a, b, k, threads, *args)
-                   for k in range(1, threads)]  # fmt: skip
-        lidar_kernel.cast_rays(a, b, 0, threads, *args)  # this thread's part
+        futures = [pool.submit(kernel, a, b, k, threads, *args) for k in range(1, threads)]
+        kernel(a, b, 0, threads, *args)  # this thread's part
         for f in futures:
             f.result()
 

@@ -408,3 +408,54 @@ def wedge_hits(rt, origin, mid, half, has, centres, radii, out):
                 hit = (x * ux + y * uy) / d_xy >= ch * cb - sh * sb - 1e-9
             m += 1
         out[s] = hit
+
+
+@njit(**_JIT)
+def cast_plane(  # noqa: PLR0913 - the plane's numbers, unpacked once
+    a, b, part, parts, o, d, dist, geom, cos, normal, top_z,
+    flat, n, c, g, centre, axis_u, axis_v, half_u, half_v,
+):  # fmt: skip
+    """:func:`cast_rays` for a geom set that is one plane and nothing else (its two
+    triangles with the same normal ``n`` and offset ``c``, bit for bit; ``flat`` their
+    scene): the ray's float64 distance to the plane is what :func:`cast_rays` computes
+    once Embree has named either triangle, so Embree is asked only where the hit lies so
+    near the rectangle's edge (``centre``, unit ``axis_u``, ``axis_v``, half sizes) that
+    its float32 test could decide otherwise; everywhere else inside means hit, outside
+    means miss. The same numbers as :func:`cast_rays`, without its ~50-90 ns of Embree
+    per ray (a slalom's whole static set is the ground)."""
+    f, u, addr = _slot()
+    nx, ny, nz = n[0], n[1], n[2]
+    for i in range(a, b):
+        if ((i - a) // BLOCK_RAYS) % parts != part:
+            continue
+        ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
+        if not (dz < 0.0 or oz <= top_z):
+            continue
+        denom = dx * nx + dy * ny + dz * nz
+        x = (c - (ox * nx + oy * ny + oz * nz)) / denom
+        cc = abs(denom)
+        if cc < MINVAL:
+            x = -1.0
+        if not (x >= 0 and denom < -MINVAL):
+            continue  # behind, parallel or from the back: cast_rays updates nothing either
+        di = dist[i]
+        if di >= 0 and not x < di:
+            continue
+        pu = (ox + x * dx - centre[0]) * axis_u[0] + (oy + x * dy - centre[1]) * axis_u[1] + (
+            oz + x * dz - centre[2]) * axis_u[2]  # fmt: skip
+        pv = (ox + x * dx - centre[0]) * axis_v[0] + (oy + x * dy - centre[1]) * axis_v[1] + (
+            oz + x * dz - centre[2]) * axis_v[2]  # fmt: skip
+        # float32 rays: origin and direction rounded (~6e-8), the hit moved by up to
+        # ~x * 6e-8 / cos along the plane; a wide band stays Embree's to decide
+        band = 1e-2 + 1e-4 * x / max(cc, 1e-6)
+        au, av = abs(pu), abs(pv)
+        if au > half_u + band or av > half_v + band:
+            continue  # clear of the rectangle
+        if au > half_u - band or av > half_v - band:  # near an edge: as cast_rays does
+            tfar = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
+            p, _ = _intersect(flat, f, u, addr, np.float32(ox), np.float32(oy), np.float32(oz),
+                              np.float32(dx), np.float32(dy), np.float32(dz), tfar)  # fmt: skip
+            if p < 0:
+                continue
+        dist[i], geom[i], cos[i] = x, g, cc
+        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz

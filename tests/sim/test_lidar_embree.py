@@ -337,3 +337,48 @@ def test_wedge_hits_by_hand() -> None:
         assert out[0] == want, xy
     wedge_hits(rt, origin, mid, half, ~has, np.array([[-10.0, 0, 0]]), np.full(1, 0.1), out)
     assert out[0]
+
+
+def test_a_lone_plane_is_cast_analytically_to_the_same_numbers() -> None:
+    # A set that is one plane (a slalom's static set: the ground) is cast by
+    # lidar_kernel.cast_plane: its float64 hit without Embree, Embree only near the
+    # rectangle's edges. Against cast_rays on the same rays, bit for bit: rays from
+    # 1.4 m over a 6 x 4 m plane, many at its edges, grazing ones, rays from below
+    # (its back) and rays already stopped nearer (an earlier hit in ``dist``).
+    from sim.sensors.lidar_embree import _GeomSet
+
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3.0, 2.0, 1.0],
+                            pos=[1.0, -0.5, 0.2])  # fmt: skip
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    gs = _GeomSet.build(m, d, np.array([0]))
+    assert gs.plane is not None
+    rng = np.random.default_rng(8)
+    n = 20000
+    o = np.tile([0.5, 0.0, 1.4], (n, 1)) + rng.normal(0, 0.3, (n, 3))
+    o[: n // 10, 2] = -0.5  # below: the plane's back
+    edge = rng.uniform(-1, 1, (n, 2)) * [3.0, 2.0]
+    edge[: n // 2, 0] = np.sign(edge[: n // 2, 0]) * (3.0 + rng.normal(0, 1e-3, n // 2))
+    target = np.column_stack([edge + [1.0, -0.5], np.full(n, 0.2)])
+    dirs = target - o
+    dirs[n // 2 : n // 2 + 500, 2] *= 1e-4  # grazing
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    before = np.full(n, -1.0)
+    before[::7] = rng.uniform(0.5, 3.0, len(before[::7]))  # stopped nearer, or not
+    outs = []
+    for kernel in ("cast_rays", "cast_plane"):
+        dist = before.copy()
+        geom, cos, nrm = np.full(n, -1, np.int32), np.zeros(n), np.zeros((n, 3))
+        if kernel == "cast_rays":
+            gs.plane, plane = None, gs.plane
+            gs.cast(o, dirs, dist, geom, cos, nrm)
+            gs.plane = plane
+        else:
+            gs.cast(o, dirs, dist, geom, cos, nrm)
+        outs.append((dist, geom, cos, nrm))
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_array_equal(a, b)
+    hit = outs[0][1] == 0
+    assert 5000 < hit.sum() < n - 2000  # hits and misses, near edges and not
