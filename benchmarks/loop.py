@@ -124,9 +124,11 @@ def lidar_rows(scene: str) -> dict[str, float]:
     caster = lidars["embree", 1]._caster  # noqa: SLF001
     # embreex's own scenes of the same triangles, each cast with the output the backend
     # needs: the hit triangle of the flat geoms, the hit and its distance of the proxies
+    # (the ground, which the backend casts analytically, among the flat triangles)
     scenes = [(embreex_scene(tris), out)
               for gs in (caster._static, caster._moving_set()) if gs is not None  # noqa: SLF001
-              for tris, out in ((gs.tris, None), (gs.proxy_tris, 1)) if len(tris)]  # fmt: skip
+              for tris, out in ((np.concatenate([gs.tris, gs.plane_tris]), None),
+                                (gs.proxy_tris, 1)) if len(tris)]  # fmt: skip
     o32 = np.broadcast_to(pos, (n, 3)).astype(np.float32)
     d32 = dirs.astype(np.float32)
 

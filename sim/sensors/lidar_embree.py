@@ -38,7 +38,7 @@ import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -192,16 +192,16 @@ def proxy_half_sizes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
     return half * (1.0 + _PROXY_PAD) + _PROXY_PAD
 
 
-def _lone_plane(model, data, geoms, tri_geom, tri_n, tris) -> tuple | None:
-    """The plane parameters of a set that is one plane's two triangles and nothing else,
-    where they share their normal and offset to the bit (so either triangle gives the
-    same float64 hit); None otherwise."""
-    if len(geoms) != 1 or len(tri_geom) != 2 or model.geom_type[geoms[0]] != _G.mjGEOM_PLANE:
-        return None
+def _plane_params(model, data, g: int, tris: np.ndarray) -> tuple | None:
+    """The numbers :func:`~sim.sensors.lidar_kernel.cast_plane` needs for plane ``g``
+    (its two world triangles ``tris``), where both triangles have the same normal and
+    offset to the bit, as computed for the BVH (so either gives the same float64 hit);
+    None otherwise (a tilted plane may differ in the last bit: it stays in the BVH)."""
+    tri_n = np.cross(tris[:, 0] - tris[:, 2], tris[:, 1] - tris[:, 2])
+    tri_n /= np.maximum(np.linalg.norm(tri_n, axis=1, keepdims=True), _MINVAL)
     tri_c = np.einsum("ij,ij->i", tri_n, tris[:, 2])
     if not (np.array_equal(tri_n[0], tri_n[1]) and tri_c[0] == tri_c[1]):
         return None
-    g = int(geoms[0])
     mat = data.geom_xmat[g].reshape(3, 3)
     size = model.geom_size[g]
     half = np.where(size[:2] > 0, size[:2], _PLANE_INF_M)
@@ -274,12 +274,34 @@ class _GeomSet:
     #: bounding spheres of the geoms, centres (G, 3) and radii (G,), padded; None where
     #: one has none (a plane)
     spheres: tuple[np.ndarray, np.ndarray] | None = None
-    #: where the set is one plane and nothing else: (normal, offset, geom, centre, axis
-    #: u, axis v, half u, half v) for :func:`~sim.sensors.lidar_kernel.cast_plane`
+    #: the set's one plane, cast analytically before the rest (not in ``flat``): (normal,
+    #: offset, geom, centre, axis u, axis v, half u, half v) for
+    #: :func:`~sim.sensors.lidar_kernel.cast_plane`; None: any planes are in ``flat``
     plane: tuple | None = None
+    plane_scene: TriangleScene | None = None  # its two triangles, for the edges
+    plane_tris: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))
 
     @classmethod
     def build(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> _GeomSet:
+        """The set of ``geoms`` at ``data``'s poses. Where exactly one of them is a plane
+        whose two triangles share normal and offset to the bit (the ground), the plane is
+        cast analytically, first, and the BVH holds the rest: a plane the size of the
+        world in a BVH is met by every ray's traversal (busy_street's static cast 3.45 ->
+        2.84 ms a scan, slalom_10's, the ground alone, 1.02 -> 0.20)."""
+        planes = geoms[model.geom_type[geoms] == _G.mjGEOM_PLANE]
+        if len(planes) == 1:
+            ptris, _ = triangulate(model, data, planes)
+            plane = _plane_params(model, data, int(planes[0]), ptris)
+            if plane is not None:
+                rest = cls._build(model, data, geoms[geoms != planes[0]])
+                rest.plane, rest.plane_scene, rest.plane_tris = plane, TriangleScene(ptris), ptris
+                rest.top_z = max(rest.top_z, float(ptris[..., 2].max()) + _TOP_PAD_M)
+                rest.spheres = None  # a plane has no bounding sphere
+                return rest
+        return cls._build(model, data, geoms)
+
+    @classmethod
+    def _build(cls, model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> _GeomSet:
         tris, tri_geom = triangulate(model, data, geoms)
         curved = geoms[np.isin(model.geom_type[geoms], CURVED_TYPES)]
         pos, mat = data.geom_xpos[curved].copy(), data.geom_xmat[curved].copy()
@@ -323,7 +345,6 @@ class _GeomSet:
                 if len(geoms) and (model.geom_rbound[geoms] > 0).all()
                 else None
             ),
-            plane=_lone_plane(model, data, geoms, tri_geom, nrm, tris),
         )
 
     def cast(
@@ -346,7 +367,14 @@ class _GeomSet:
         ``threads``: split the rays into this many contiguous parts cast at once (each ray
         on its own: the same numbers however they are split)."""
         b = len(o) if b is None else b
-        if b <= a or (self.flat is None and self.proxy is None):
+        if b <= a:
+            return
+        if self.plane is not None:  # the plane first: the BVH's rays stop at its hits
+            assert self.plane_scene is not None
+            top = self.top_z if skip_above else np.inf
+            pargs = (o, d, dist, geom, cos, normal, top, self.plane_scene.handle, *self.plane)
+            self._run(lidar_kernel.cast_plane, a, b, threads, pargs)
+        if self.flat is None and self.proxy is None:
             return
         args = (
             o, d, dist, geom, cos, normal, self.top_z if skip_above else np.inf,
@@ -356,10 +384,11 @@ class _GeomSet:
             0 if self.proxy is None else self.proxy.handle,
             self.curved, self.curved_type, self.curved_pose[0], self.curved_pose[1],
         )  # fmt: skip
-        kernel = lidar_kernel.cast_rays
-        if self.plane is not None:  # the same numbers, analytically (cast_plane)
-            kernel = lidar_kernel.cast_plane
-            args = (*args[:8], *self.plane)
+        self._run(lidar_kernel.cast_rays, a, b, threads, args)
+
+    @staticmethod
+    def _run(kernel, a: int, b: int, threads: int, args: tuple) -> None:
+        """``kernel`` on rays ``a:b``, split across ``threads`` where they are many."""
         if threads < 2 or b - a < 2 * _SPLIT_MIN_RAYS:
             kernel(a, b, 0, 1, *args)
             return

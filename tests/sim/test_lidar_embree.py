@@ -339,22 +339,24 @@ def test_wedge_hits_by_hand() -> None:
     assert out[0]
 
 
-def test_a_lone_plane_is_cast_analytically_to_the_same_numbers() -> None:
-    # A set that is one plane (a slalom's static set: the ground) is cast by
-    # lidar_kernel.cast_plane: its float64 hit without Embree, Embree only near the
-    # rectangle's edges. Against cast_rays on the same rays, bit for bit: rays from
-    # 1.4 m over a 6 x 4 m plane, many at its edges, grazing ones, rays from below
-    # (its back) and rays already stopped nearer (an earlier hit in ``dist``).
+def test_a_plane_is_cast_analytically_to_the_same_numbers() -> None:
+    # A set's one plane (the ground) is cast by lidar_kernel.cast_plane, before the BVH of
+    # the rest: its float64 hit without Embree, Embree only near the rectangle's edges.
+    # Against the plane inside the BVH (cast_rays alone), bit for bit: rays from 1.4 m
+    # over a 6 x 4 m plane, many at its edges, grazing ones, rays from below (its back),
+    # rays already stopped nearer (an earlier hit in ``dist``); alone, and with boxes
+    # above it and standing on it.
     from sim.sensors.lidar_embree import _GeomSet
 
     spec = mujoco.MjSpec()
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3.0, 2.0, 1.0],
                             pos=[1.0, -0.5, 0.2])  # fmt: skip
+    for x, y, z in ((2.0, 0.5, 0.5), (0.0, -1.0, 0.45), (3.5, 1.0, 0.7), (-1.0, 0.3, 1.0)):
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.3, 0.2, 0.25],
+                                pos=[x, y, z], euler=[0, 0, 0.3 * x])  # fmt: skip
     m = spec.compile()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    gs = _GeomSet.build(m, d, np.array([0]))
-    assert gs.plane is not None
     rng = np.random.default_rng(8)
     n = 20000
     o = np.tile([0.5, 0.0, 1.4], (n, 1)) + rng.normal(0, 0.3, (n, 3))
@@ -367,18 +369,17 @@ def test_a_lone_plane_is_cast_analytically_to_the_same_numbers() -> None:
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     before = np.full(n, -1.0)
     before[::7] = rng.uniform(0.5, 3.0, len(before[::7]))  # stopped nearer, or not
-    outs = []
-    for kernel in ("cast_rays", "cast_plane"):
-        dist = before.copy()
-        geom, cos, nrm = np.full(n, -1, np.int32), np.zeros(n), np.zeros((n, 3))
-        if kernel == "cast_rays":
-            gs.plane, plane = None, gs.plane
+    for geoms in (np.array([0]), np.arange(m.ngeom)):
+        analytic = _GeomSet.build(m, d, geoms)
+        assert analytic.plane is not None
+        outs = []
+        for gs in (_GeomSet._build(m, d, geoms), analytic):  # noqa: SLF001  (in the BVH)
+            dist = before.copy()
+            geom, cos, nrm = np.full(n, -1, np.int32), np.zeros(n), np.zeros((n, 3))
             gs.cast(o, dirs, dist, geom, cos, nrm)
-            gs.plane = plane
-        else:
-            gs.cast(o, dirs, dist, geom, cos, nrm)
-        outs.append((dist, geom, cos, nrm))
-    for a, b in zip(*outs, strict=True):
-        np.testing.assert_array_equal(a, b)
-    hit = outs[0][1] == 0
-    assert 5000 < hit.sum() < n - 2000  # hits and misses, near edges and not
+            outs.append((dist, geom, cos, nrm))
+        for a, b in zip(*outs, strict=True):
+            np.testing.assert_array_equal(a, b)
+        hit = outs[0][1] == 0
+        assert 5000 < hit.sum() < n - 2000  # hits and misses, near edges and not
+        assert len(geoms) == 1 or (outs[0][1] > 0).sum() > 1000  # the boxes too
