@@ -69,10 +69,12 @@ _SPLIT_MIN_RAYS = 4096  # fewer rays than twice this are cast in the calling thr
 #: a futex and an inter-processor interrupt in the VM) and takes the GIL twice
 _OVERLAP_AT = (0.5, 0.875)
 #: the overlap is used only where a scan's casts at its end cost at least this (median of
-#: the first scans, cast serially): handing rays to a thread costs the loop's thread too
-#: (two hand-offs a scan, in turns with threads = 1, 8 pairs of 10 s runs: slalom_10's
-#: ~1.3 ms, RTF 5.92 -> 6.50; busy_street's ~3.3 ms, 4.61 -> 4.68)
-_OVERLAP_MIN_S = 0.5e-3
+#: the first scans, cast serially): handing rays to a thread costs the loop's thread, and
+#: on this 2-vCPU machine a second busy thread slows the first. Measured in turns with
+#: the overlap forced on and off, 10 s runs, after the ground was cast analytically:
+#: slalom_10 (~0.3 ms) RTF 7.03 on vs 8.28 off (6 pairs), busy_street (~2.8 ms) 5.60 vs
+#: 5.63 (8 pairs): a win only for casts well above busy_street's
+_OVERLAP_MIN_S = 3e-3
 _PROBE_SCANS = 3
 
 _pool_lock = threading.Lock()

@@ -260,14 +260,14 @@ def test_the_overlap_is_decided_by_the_median_of_three_serial_casts() -> None:
     world = _scenario_world("slalom_10")
     caster = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
     assert caster.overlap is None
-    for s in (0.2e-3, 9e-3):  # undecided until the third: then 0.5 ms or more turns it on
+    for s in (0.2e-3, 9e-3):  # undecided until the third: then 3 ms or more turns it on
         caster._probe(s)  # noqa: SLF001
         assert caster.overlap is None
-    caster._probe(0.45e-3)  # noqa: SLF001  (median 0.45 ms)
+    caster._probe(2.9e-3)  # noqa: SLF001  (median 2.9 ms)
     assert caster.overlap is False
     on = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
     if on.overlap is None:  # (False from the start where this process has one CPU)
-        for s in (0.2e-3, 9e-3, 0.5e-3):  # median 0.5 ms
+        for s in (0.2e-3, 9e-3, 3e-3):  # median 3 ms
             on._probe(s)  # noqa: SLF001
         assert on.overlap is True
     one = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 1)
