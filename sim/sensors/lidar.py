@@ -244,8 +244,9 @@ class Vlp16:
             # each slice's azimuths (lidar frame): their middle and half their spread
             cols = np.asarray(self._ray_bounds) // N_LASERS
             az = [self.azimuth_rad[c0:c1] for c0, c1 in zip(cols[:-1], cols[1:], strict=True)]
-            self._az_mid = [0.5 * float(x[0] + x[-1]) for x in az]
-            self._az_half = [0.5 * float(abs(x[0] - x[-1])) for x in az]
+            self._az_mid = np.array([0.5 * (x[0] + x[-1]) for x in az])
+            self._az_half = np.array([0.5 * abs(x[0] - x[-1]) for x in az])
+            self._caster.wedge_rows = (self._rots_T, self._poses, self._az_mid, self._az_half)
             self._filled = 0  # rays 0:_filled have their origins and directions
             self._cos = np.zeros(self.n_rays)  # |cos| of the incidence at each hit
             self._bufs = (
@@ -277,10 +278,8 @@ class Vlp16:
             self._rots_T[k] = R.T  # the rays' origins and directions when they are needed
             self._poses[k] = pos
             self._fired.append((k, a, b))
-            whole = a == 0 and b == self.n_rays
-            wedge = None if whole else (self._rots_T[k], self._poses[k], self._az_mid[k],
-                                        self._az_half[k])  # fmt: skip
-            self._caster.record(a, b, self._bufs, self._fill_dirs, wedge)
+            whole = a == 0 and b == self.n_rays  # (row 0 is slice 0's wedge, not a whole turn's)
+            self._caster.record(a, b, self._bufs, self._fill_dirs, -1 if whole else k)
             return
         np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])
         mujoco.mj_multiRay(

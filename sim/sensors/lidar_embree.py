@@ -471,13 +471,15 @@ class EmbreeCaster:
         self._at_bvh_pose = False
         #: slices cast against the moving geoms by mj_multiRay (while one moved)
         self.multiray_slices = 0
-        #: the recorded batches of this scan: their first rays, last rays + 1, and
-        #: their wedges (:meth:`record`) row by row (grown as needed)
+        #: the wedges :meth:`record` names by row: ``(R_T (W, 3, 3), origin (W, 3), mid_rad
+        #: (W,), half_rad (W,))``, the caller's arrays (read when the moving geoms are
+        #: cast; the caller keeps a row as it was recorded until its scan ends)
+        self.wedge_rows: tuple[np.ndarray, ...] | None = None
+        #: the recorded batches of this scan: first rays, last rays + 1, wedge rows or -1
         self._w_a: list[int] = []
         self._w_b: list[int] = []
-        self._w_rt, self._w_o = np.zeros((64, 3, 3)), np.zeros((64, 3))
-        self._w_mid, self._w_half = np.zeros(64), np.zeros(64)
-        self._w_has, self._w_hits = np.zeros(64, bool), np.zeros(64, bool)
+        self._w_k: list[int] = []
+        self._w_hits = np.zeros(64, bool)
         #: batches not cast against the moving geoms: no ray of theirs could meet them
         self.moving_culled = 0
 
@@ -539,17 +541,17 @@ class EmbreeCaster:
 
     # -- deferred, slice by slice ----------------------------------------------------
     def record(
-        self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs, wedge: tuple | None = None
+        self, a: int, b: int, bufs: tuple[np.ndarray, ...], fill_dirs, wedge: int = -1
     ) -> None:
         """Notes that rays ``a:b`` of the scan buffers ``bufs`` = (origins (n, 3),
         directions (n, 3), geomid, dist, normal (n, 3), cos (n,)) were fired now (``cos``:
         the hits' ``|normal . direction|``); ``fill_dirs(b)`` is called before the
         origins and directions of rays before ``b`` are read (the caller fills them
-        lazily, each row once a scan). ``wedge``: ``(R_T, origin, mid_rad, half_rad)``,
-        every ray of ``a:b`` leaves ``origin`` with an azimuth within ``half_rad`` of
-        ``mid_rad`` in the frame ``R_T`` turns world vectors into (any elevation): the
-        moving geoms are not cast for rays whose wedge meets none of their bounding
-        spheres (:meth:`_moving_runs`); ``None``: no such bound.
+        lazily, each row once a scan). ``wedge``: a row of :attr:`wedge_rows`,
+        ``(R_T, origin, mid_rad, half_rad)``: every ray of ``a:b`` leaves ``origin`` with
+        an azimuth within ``half_rad`` of ``mid_rad`` in the frame ``R_T`` turns world
+        vectors into (any elevation); the moving geoms are not cast for rays whose wedge
+        meets none of their bounding spheres (:meth:`_moving_runs`); -1: no such bound.
 
         The moving geoms: while none of them moves, rays wait for :meth:`flush` and
         are cast against the moving geoms' BVH; while one moves, the slice is cast
@@ -608,6 +610,7 @@ class EmbreeCaster:
         self._wait_static()  # a scan abandoned half way (scan_now between on_ticks)
         self._w_a.clear()
         self._w_b.clear()
+        self._w_k.clear()
         _, _, gid, dist, nrm, _ = bufs
         dist[:], gid[:], nrm[:] = -1.0, -1, 0.0
         self._check_static()
@@ -661,7 +664,7 @@ class EmbreeCaster:
         awake = self._moving_awake
         if awake is None:
             awake = self._awake[self._moving_trees]
-        asleep = not awake.any()
+        asleep = np.count_nonzero(awake) == 0  # (a few flags: ~6x faster than .any())
         was, self._asleep = self._asleep, asleep
         return asleep and was and self._at_bvh_pose
 
@@ -699,19 +702,10 @@ class EmbreeCaster:
             for ra, rb in self._moving_runs(a, b):
                 self._moving.cast(o, d, dist, gid, cos, nrm, ra, rb, skip_above=True)
 
-    def _add_wedge(self, a: int, b: int, wedge: tuple | None) -> None:
-        i = len(self._w_a)
-        if i == len(self._w_mid):  # more batches than rows: twice the rows
-            grow = [np.concatenate([x, np.zeros_like(x)]) for x in self._wedge_rows()]
-            self._w_rt, self._w_o, self._w_mid, self._w_half, self._w_has, self._w_hits = grow
+    def _add_wedge(self, a: int, b: int, wedge: int) -> None:
         self._w_a.append(a)
         self._w_b.append(b)
-        self._w_has[i] = wedge is not None
-        if wedge is not None:
-            self._w_rt[i], self._w_o[i], self._w_mid[i], self._w_half[i] = wedge
-
-    def _wedge_rows(self) -> list[np.ndarray]:
-        return [self._w_rt, self._w_o, self._w_mid, self._w_half, self._w_has, self._w_hits]
+        self._w_k.append(wedge if self.wedge_rows is not None else -1)
 
     def _moving_runs(self, a: int, b: int) -> list[tuple[int, int]]:
         """The runs of rays ``a:b`` that may meet the moving geoms: those of recorded
@@ -725,12 +719,13 @@ class EmbreeCaster:
         while i1 < len(self._w_b) and self._w_b[i1] <= b:
             i1 += 1
         tiled = i1 > i0 and self._w_a[i0] == a and self._w_b[i1 - 1] == b
-        if spheres is None or not tiled:
+        if spheres is None or not tiled or self.wedge_rows is None:
             return [(a, b)]
-        w = slice(i0, i1)
-        hits = self._w_hits[w]
-        lidar_kernel.wedge_hits(self._w_rt[w], self._w_o[w], self._w_mid[w], self._w_half[w],
-                                self._w_has[w], *spheres, hits)  # fmt: skip
+        if len(self._w_hits) < i1 - i0:
+            self._w_hits = np.zeros(2 * (i1 - i0), bool)
+        hits = self._w_hits[: i1 - i0]
+        rows = np.array(self._w_k[i0:i1], np.int64)
+        lidar_kernel.wedge_hits(*self.wedge_rows, rows, *spheres, hits)
         runs: list[tuple[int, int]] = []
         for i, hit in enumerate(hits.tolist(), i0):
             if not hit:

@@ -375,29 +375,30 @@ def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b, cutoff):
 
 
 @njit(**_JIT)
-def wedge_hits(rt, origin, mid, half, has, centres, radii, out):
-    """``out[s]``: may a ray of wedge ``s`` meet one of the spheres (``centres`` (M, 3),
-    ``radii`` (M,))? A wedge is every direction from ``origin[s]`` whose azimuth in the
-    frame ``rt[s]`` (world -> that frame) lies within ``half[s]`` of ``mid[s]``, at any
-    elevation; a sphere's azimuths seen from there lie within ``b = asin(r / d_xy)`` of
-    its centre's (all of them within ``r``): it may be met where the angle ``a`` between
-    its centre's azimuth and ``mid`` is at most ``half + b``, i.e. ``cos a >= cos(half +
-    b)`` (no trigonometry per pair). Conservative by 1e-9; ``has[s]`` False or a wedge
-    of half a turn or more (``half + b`` could pass pi): True."""
-    for s in range(len(mid)):
-        if not has[s] or half[s] >= 0.5 * np.pi:
+def wedge_hits(rt, origin, mid, half, rows, centres, radii, out):
+    """``out[s]``: may a ray of the wedge in row ``rows[s]`` meet one of the spheres
+    (``centres`` (M, 3), ``radii`` (M,))? A wedge is every direction from ``origin[k]``
+    whose azimuth in the frame ``rt[k]`` (world -> that frame) lies within ``half[k]`` of
+    ``mid[k]``, at any elevation; a sphere's azimuths seen from there lie within ``b =
+    asin(r / d_xy)`` of its centre's (all of them within ``r``): it may be met where the
+    angle ``a`` between its centre's azimuth and ``mid`` is at most ``half + b``, i.e.
+    ``cos a >= cos(half + b)`` (no trigonometry per pair). Conservative by 1e-9; a row
+    of -1 or a wedge of half a turn or more (``half + b`` could pass pi): True."""
+    for s in range(len(rows)):
+        k = rows[s]
+        if k < 0 or half[k] >= 0.5 * np.pi:
             out[s] = True
             continue
-        ux, uy = np.cos(mid[s]), np.sin(mid[s])
-        ch, sh = np.cos(half[s]), np.sin(half[s])
+        ux, uy = np.cos(mid[k]), np.sin(mid[k])
+        ch, sh = np.cos(half[k]), np.sin(half[k])
         hit = False
         m = 0
         while not hit and m < len(radii):
-            rx = centres[m, 0] - origin[s, 0]
-            ry = centres[m, 1] - origin[s, 1]
-            rz = centres[m, 2] - origin[s, 2]
-            x = rt[s, 0, 0] * rx + rt[s, 0, 1] * ry + rt[s, 0, 2] * rz
-            y = rt[s, 1, 0] * rx + rt[s, 1, 1] * ry + rt[s, 1, 2] * rz
+            rx = centres[m, 0] - origin[k, 0]
+            ry = centres[m, 1] - origin[k, 1]
+            rz = centres[m, 2] - origin[k, 2]
+            x = rt[k, 0, 0] * rx + rt[k, 0, 1] * ry + rt[k, 0, 2] * rz
+            y = rt[k, 1, 0] * rx + rt[k, 1, 1] * ry + rt[k, 1, 2] * rz
             d_xy = np.sqrt(x * x + y * y)
             r = radii[m]
             if d_xy <= r:

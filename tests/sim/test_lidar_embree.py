@@ -329,13 +329,13 @@ def test_wedge_hits_by_hand() -> None:
     from sim.sensors.lidar_kernel import wedge_hits
 
     rt, origin = np.eye(3)[None], np.zeros((1, 3))
-    mid, half, has = np.zeros(1), np.full(1, 0.1), np.ones(1, bool)
+    mid, half, row = np.zeros(1), np.full(1, 0.1), np.zeros(1, np.int64)
     out = np.zeros(1, bool)
     for xy, want in (((10, 0.5), True), ((10, 2.0), False), ((10, 1.1), True),
                      ((-10, 0.0), False), ((0.05, 0.0), True)):  # fmt: skip
-        wedge_hits(rt, origin, mid, half, has, np.array([[*xy, 3.0]]), np.full(1, 0.1), out)
+        wedge_hits(rt, origin, mid, half, row, np.array([[*xy, 3.0]]), np.full(1, 0.1), out)
         assert out[0] == want, xy
-    wedge_hits(rt, origin, mid, half, ~has, np.array([[-10.0, 0, 0]]), np.full(1, 0.1), out)
+    wedge_hits(rt, origin, mid, half, row - 1, np.array([[-10.0, 0, 0]]), np.full(1, 0.1), out)
     assert out[0]
 
 
