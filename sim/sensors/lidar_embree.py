@@ -76,6 +76,7 @@ _OVERLAP_AT = (0.5, 0.875)
 #: 5.63 (8 pairs): a win only for casts well above busy_street's
 _OVERLAP_MIN_S = 3e-3
 _PROBE_SCANS = 3
+_PROBE_SKIP = 1
 
 _pool_lock = threading.Lock()
 _pools: dict[int, ThreadPoolExecutor] = {}
@@ -445,6 +446,7 @@ class EmbreeCaster:
         self.static_geoms, self.moving_geoms = geoms[static], geoms[~static]
         self._static = _GeomSet.build(model, data, self.static_geoms)
         self._static_pose = self._static_pose_now()
+        self._warm_up()
         #: how many times the static geoms' BVH has been rebuilt (their model poses edited)
         self.static_rebuilds = 0
         self._moving: _GeomSet | None = None
@@ -482,6 +484,24 @@ class EmbreeCaster:
         self._w_hits = np.zeros(64, bool)
         #: batches not cast against the moving geoms: no ray of theirs could meet them
         self.moving_culled = 0
+
+    def _warm_up(self) -> None:
+        """Loads the compiled kernels for the scans' argument types now, on one ray,
+        not during the first scans (numba loads each from its cache on first use, ~10-50
+        ms): the probe times those scans."""
+        o, d = np.zeros((1, 3)), np.array([[0.0, 0.0, -1.0]])
+        dist, gid, cos, nrm = (
+            np.full(1, -1.0),
+            np.full(1, -1, np.int32),
+            np.zeros(1),
+            np.zeros((1, 3)),
+        )
+        self._static.cast(o, d, dist, gid, cos, nrm)
+        lidar_kernel.merge(dist, gid, cos, nrm, dist.copy(), gid.copy(), cos.copy(), nrm.copy(),
+                           0, 1, 1.0)  # fmt: skip
+        rows = (np.eye(3)[None], np.zeros((1, 3)), np.zeros(1), np.full(1, 0.1))
+        lidar_kernel.wedge_hits(*rows, np.zeros(1, np.int64), np.zeros((1, 3)), np.ones(1),
+                                np.zeros(1, bool))  # fmt: skip
 
     def _static_pose_now(self) -> np.ndarray:
         g, d = self.static_geoms, self._data
@@ -631,8 +651,9 @@ class EmbreeCaster:
         resting cones' and the static geoms': what the worker would take over; the scans
         are the same either way, only the time differs)."""
         self._probe_s.append(cast_s)
-        if len(self._probe_s) >= _PROBE_SCANS:
-            self.overlap = sorted(self._probe_s)[len(self._probe_s) // 2] >= _OVERLAP_MIN_S
+        timed = self._probe_s[_PROBE_SKIP:]  # (the first scan: cold caches, first builds)
+        if len(timed) >= _PROBE_SCANS:
+            self.overlap = sorted(timed)[len(timed) // 2] >= _OVERLAP_MIN_S
 
     def _wait_static(self) -> None:
         for f in self._futures:

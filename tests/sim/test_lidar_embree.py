@@ -256,10 +256,11 @@ def test_closed_loop_is_bit_identical_with_the_static_cast_overlapped() -> None:
     assert b.lidar._caster.moving_handoffs > 15  # noqa: SLF001  (the resting cones' rays too)
 
 
-def test_the_overlap_is_decided_by_the_median_of_three_serial_casts() -> None:
+def test_the_overlap_is_decided_by_the_median_of_three_serial_casts_after_the_first() -> None:
     world = _scenario_world("slalom_10")
     caster = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
     assert caster.overlap is None
+    caster._probe(50e-3)  # noqa: SLF001  (the first scan is not counted)
     for s in (0.2e-3, 9e-3):  # undecided until the third: then 3 ms or more turns it on
         caster._probe(s)  # noqa: SLF001
         assert caster.overlap is None
@@ -267,7 +268,7 @@ def test_the_overlap_is_decided_by_the_median_of_three_serial_casts() -> None:
     assert caster.overlap is False
     on = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
     if on.overlap is None:  # (False from the start where this process has one CPU)
-        for s in (0.2e-3, 9e-3, 3e-3):  # median 3 ms
+        for s in (0.0, 0.2e-3, 9e-3, 3e-3):  # the first skipped; median 3 ms
             on._probe(s)  # noqa: SLF001
         assert on.overlap is True
     one = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 1)
