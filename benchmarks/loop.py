@@ -7,7 +7,8 @@ factor, and the LiDAR casters side by side.
 Each round runs every code (this checkout, then each ``--compare`` revision, checked out
 into a temporary ``git worktree`` as ``benchmarks/env_ab.py`` does) once per scenario, in
 turns, each run its own process (``PYTHONPATH`` = that checkout) with the scenario's
-default full perception for ``--duration`` simulated seconds. The machine's speed drifts
+default full perception for ``--duration`` simulated seconds, after one short run of each
+(not counted: a fresh checkout compiles its numba kernels). The machine's speed drifts
 from one minute to the next, so the table reports each code's median of the rounds and
 its median ratio to this checkout in the same round. Stages: ``lidar`` (the VLP-16's
 slices and scan, inside physics), ``physics`` net of the LiDAR, and the stack's own
@@ -256,6 +257,11 @@ def main() -> int:
             ]
             if not args.no_loop:
                 results = {c: {s: [] for s in args.scenarios} for c, _, _ in codes}
+                # not counted: a fresh checkout's first run compiles its numba kernels
+                # (5-8 s, cached in its tree) and fills Mesa's shader cache
+                for scenario in args.scenarios:
+                    for _, tree, over in codes:
+                        _child(tree, scenario, 0.5, over)
                 for r in range(args.rounds):
                     for scenario in args.scenarios:
                         for label, tree, over in codes:

@@ -254,25 +254,29 @@ class Camera:
         if self._ground is None:
             return False
         z0, x0, y0, hx, hy, near, far = self._ground
-        T = self.T_world_from_cam()
-        fx, fy = self.K[0, 0], self.K[1, 1]
-        W2, H2 = self.width_px / 2.0, self.height_px / 2.0  # as the window's frustum
-        us = (np.array([u0, u1, u1, u0], float) - W2) / fx
-        vs = (np.array([v0, v0, v1, v1], float) - H2) / fy
-        d = np.stack([us, vs, np.ones(4)], axis=1) @ T[:3, :3].T  # z_optical = 1
-        height = T[2, 3] - z0
-        if height <= 0.0 or not (d[:, 2] < -1e-9).all():
+        d = self._world.data
+        r = d.cam_xmat[self._cam_id].tolist()  # camera axes (MuJoCo's: y up, looking -z)
+        cx, cy, cz = d.cam_xpos[self._cam_id].tolist()
+        height = cz - z0
+        if height <= 0.0:
             return False
-        depth = height / -d[:, 2]  # along the optical axis (d's optical z is 1)
-        x = T[0, 3] + depth * d[:, 0] - x0
-        y = T[1, 3] + depth * d[:, 1] - y0
+        fx, fy = float(self.K[0, 0]), float(self.K[1, 1])
+        W2, H2 = self.width_px / 2.0, self.height_px / 2.0  # as the window's frustum
         margin = 1.0  # m, inside the plane's edge
-        return bool(
-            (depth > 1.01 * near).all()
-            and (depth < 0.99 * far).all()
-            and (np.abs(x) < hx - margin).all()
-            and (np.abs(y) < hy - margin).all()
-        )
+        # four corners, in plain floats (a few us; numpy's small-array calls took ~50)
+        for u, v in ((u0, v0), (u1, v0), (u1, v1), (u0, v1)):
+            a, b = (u - W2) / fx, (v - H2) / fy  # optical (a, b, 1) -> MuJoCo (a, -b, -1)
+            dx = r[0] * a - r[1] * b - r[2]
+            dy = r[3] * a - r[4] * b - r[5]
+            dz = r[6] * a - r[7] * b - r[8]
+            if not dz < -1e-9:
+                return False
+            depth = height / -dz  # along the optical axis (the optical z is 1)
+            if not (1.01 * near < depth < 0.99 * far):
+                return False
+            if abs(cx + depth * dx - x0) >= hx - margin or abs(cy + depth * dy - y0) >= hy - margin:
+                return False
+        return True
 
     def _outside(
         self, window: tuple[int, int, int, int], px_per_image_px: float = 1.0
@@ -308,8 +312,9 @@ class Camera:
         w, h = size or (u1 - u0, v1 - v0)
         r = self._scene(w, h, (u0, v0, u1, v1))
         # the sky shows only where nothing nearer was drawn: in a window the ground fills,
-        # nowhere; not drawing it leaves the same pixels (tested), ~0.08 of a crop's
-        # ~0.7 ms (llvmpipe still rasterises the sky's triangles and tests their depth)
+        # nowhere; not drawing it leaves the same pixels (tested): ~0.05 ms of a crop's
+        # ~0.6 ms (llvmpipe still rasterises the sky's triangles and tests their depth),
+        # for ~0.01 ms of test
         r.scene.flags[_SKYBOX] = not self._ground_fills(u0, v0, u1, v1)
         fx, fy = self.K[0, 0], self.K[1, 1]
         W2, H2 = self.width_px / 2.0, self.height_px / 2.0
