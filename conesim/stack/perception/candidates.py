@@ -66,17 +66,22 @@ def cone_radius_at_m(height_m: np.ndarray, config: CandidateConfig) -> np.ndarra
 def _point_mask(
     xyz: np.ndarray, height: np.ndarray, intensity: np.ndarray, half_fov_rad: float, c
 ) -> np.ndarray:
-    r = np.hypot(xyz[:, 0], xyz[:, 1])
-    bearing = np.arctan2(xyz[:, 1], xyz[:, 0])
-    return (
+    """The points that pass every threshold; range and bearing are computed only for
+    those the intensity, side and height tests keep (a scan's few bright points): the
+    same mask, elementwise, for a fraction of the hypot and arctan2 calls."""
+    x, y = xyz[:, 0], xyz[:, 1]
+    cheap = np.flatnonzero(
         (intensity >= c.intensity_min)
-        & (xyz[:, 0] > 0.0)
-        & (r >= c.range_min_m)
-        & (r <= c.range_max_m)
-        & (np.abs(bearing) <= half_fov_rad)
+        & (x > 0.0)
         & (height >= c.height_min_m)
         & (height <= c.height_max_m)
     )
+    r = np.hypot(x[cheap], y[cheap])
+    bearing = np.arctan2(y[cheap], x[cheap])
+    ok = (r >= c.range_min_m) & (r <= c.range_max_m) & (np.abs(bearing) <= half_fov_rad)
+    mask = np.zeros(len(xyz), dtype=bool)
+    mask[cheap[ok]] = True
+    return mask
 
 
 #: grids of up to this many cells are labelled as an image (cv2); larger ones (points

@@ -152,3 +152,24 @@ def test_grid_clusters_image_and_flood_fill_agree():
         flood = cand.grid_clusters(far, 0.35)
         np.testing.assert_array_equal(flood[:-1], image, err_msg=f"trial {trial}")
         assert flood[-1] == image.max() + 1
+
+
+def test_point_mask_is_every_threshold_at_once():
+    # _point_mask computes range and bearing only for the points the cheap tests keep:
+    # it must equal all seven thresholds applied to every point (random points around
+    # every boundary: intensity, x = 0, range min/max, the field of view, height).
+    from conesim.stack.perception import candidates as cand
+
+    rng = np.random.default_rng(5)
+    n = 20000
+    xyz = rng.uniform([-5, -30, -2.5], [45, 30, 0.5], (n, 3))
+    intensity = rng.integers(0, 256, n).astype(np.uint8)
+    height = xyz[:, 2] + 1.4
+    c, half = CFG, 0.61
+    r = np.hypot(xyz[:, 0], xyz[:, 1])
+    want = ((intensity >= c.intensity_min) & (xyz[:, 0] > 0) & (r >= c.range_min_m)
+            & (r <= c.range_max_m) & (np.abs(np.arctan2(xyz[:, 1], xyz[:, 0])) <= half)
+            & (height >= c.height_min_m) & (height <= c.height_max_m))  # fmt: skip
+    got = cand._point_mask(xyz, height, intensity, half, c)
+    np.testing.assert_array_equal(got, want)
+    assert 100 < want.sum() < n // 2
