@@ -188,19 +188,9 @@ class _Mcap(McapWriter):
         return PendingChunk(2**63 - 1, 0, _Chunk(self._pool), defaultdict(list))  # type: ignore[arg-type]
 
     def write(self, connection: Any, timestamp: int, data: bytes | memoryview) -> None:
-        if timestamp < self.message_start_time:
-            self.message_start_time = timestamp
-        if timestamp > self.message_end_time:
-            self.message_end_time = timestamp
-        cid = connection.id
-        self.channel_stats[cid] += 1
         chunk = self.chunk
-        if timestamp < chunk.message_start_time:
-            chunk.message_start_time = timestamp
-        if timestamp > chunk.message_end_time:
-            chunk.message_end_time = timestamp
         bio = chunk.bio
-        chunk.msgs[cid].append((timestamp, bio.tell()))
+        cid = self._note(chunk, connection, timestamp, bio.tell())
         bio.write(_MESSAGE.pack(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
         bio.write(data)
         if bio.tell() > CHUNK_BYTES:
@@ -226,7 +216,6 @@ class _Mcap(McapWriter):
         """:meth:`write` of a record whose :class:`~conesim.io.cdr.Packer` packs the
         Message record's header (its values: ``timestamp`` twice) and the message in
         one call into the chunk's buffer, from ``(timestamp, *values)``."""
-        # :meth:`_commit` written out: this runs 200 times a second of sim
         chunk = self.chunk
         records: _Chunk = chunk.bio  # type: ignore[assignment]
         buf, n = records.buf, records.n
@@ -234,6 +223,15 @@ class _Mcap(McapWriter):
         if end > len(buf):
             buf.extend(bytes(end - len(buf)))
         packer.struct.pack_into(buf, n, *packer.get(packer.consts + (timestamp, *values)))
+        self._note(chunk, connection, timestamp, n)
+        records.n = end
+        if end > CHUNK_BYTES:
+            self.close_chunk()
+
+    def _note(self, chunk: Any, connection: Any, timestamp: int, offset: int) -> int:
+        """A message of ``connection`` at ``timestamp`` whose record starts at ``offset`` in
+        ``chunk``: the bag's and the chunk's time span, the channel's count, the chunk's
+        index entry. Returns the channel id."""
         if timestamp < self.message_start_time:
             self.message_start_time = timestamp
         if timestamp > self.message_end_time:
@@ -244,10 +242,8 @@ class _Mcap(McapWriter):
             chunk.message_start_time = timestamp
         if timestamp > chunk.message_end_time:
             chunk.message_end_time = timestamp
-        chunk.msgs[cid].append((timestamp, n))
-        records.n = end
-        if end > CHUNK_BYTES:
-            self.close_chunk()
+        chunk.msgs[cid].append((timestamp, offset))
+        return cid
 
     def _reserve(self, connection: Any, timestamp: int, size: int) -> None:
         """Room in the chunk's buffer for a message of ``size`` bytes, and its header."""
@@ -261,19 +257,9 @@ class _Mcap(McapWriter):
 
     def _commit(self, connection: Any, timestamp: int, size: int) -> None:
         """The bookkeeping of :meth:`write` for a message already in the chunk's buffer."""
-        if timestamp < self.message_start_time:
-            self.message_start_time = timestamp
-        if timestamp > self.message_end_time:
-            self.message_end_time = timestamp
-        cid = connection.id
-        self.channel_stats[cid] += 1
         chunk = self.chunk
-        if timestamp < chunk.message_start_time:
-            chunk.message_start_time = timestamp
-        if timestamp > chunk.message_end_time:
-            chunk.message_end_time = timestamp
         records: _Chunk = chunk.bio  # type: ignore[assignment]
-        chunk.msgs[cid].append((timestamp, records.n))
+        self._note(chunk, connection, timestamp, records.n)
         records.n += _MESSAGE.size + size
         if records.n > CHUNK_BYTES:
             self.close_chunk()

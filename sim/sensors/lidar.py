@@ -274,11 +274,11 @@ class Vlp16:
             if a == 0:
                 self._fired.clear()
                 self._filled = 0
-            k = self._slice if b < self.n_rays or a > 0 else 0
+            whole = a == 0 and b == self.n_rays  # a revolution from one pose: row 0
+            k = 0 if whole else self._slice
             self._rots_T[k] = R.T  # the rays' origins and directions when they are needed
             self._poses[k] = pos
             self._fired.append((k, a, b))
-            whole = a == 0 and b == self.n_rays  # (row 0 is slice 0's wedge, not a whole turn's)
             self._caster.record(a, b, self._bufs, self._fill_dirs, -1 if whole else k)
             return
         np.matmul(self._dirs_lidar[a:b], R.T, out=self._dirs_world[a:b])

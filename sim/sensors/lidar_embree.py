@@ -195,14 +195,20 @@ def proxy_half_sizes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
     return half * (1.0 + _PROXY_PAD) + _PROXY_PAD
 
 
+def _tri_planes(tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (T, 3) and plane offsets ``n . v`` (T,) of triangles (T, 3, 3), row
+    by row (a row's numbers do not depend on the others)."""
+    nrm = np.cross(tris[:, 0] - tris[:, 2], tris[:, 1] - tris[:, 2])
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), _MINVAL)
+    return nrm, np.einsum("ij,ij->i", nrm, tris[:, 2])
+
+
 def _plane_params(model, data, g: int, tris: np.ndarray) -> tuple | None:
     """The numbers :func:`~sim.sensors.lidar_kernel.cast_plane` needs for plane ``g``
     (its two world triangles ``tris``), where both triangles have the same normal and
     offset to the bit, as computed for the BVH (so either gives the same float64 hit);
     None otherwise (a tilted plane may differ in the last bit: it stays in the BVH)."""
-    tri_n = np.cross(tris[:, 0] - tris[:, 2], tris[:, 1] - tris[:, 2])
-    tri_n /= np.maximum(np.linalg.norm(tri_n, axis=1, keepdims=True), _MINVAL)
-    tri_c = np.einsum("ij,ij->i", tri_n, tris[:, 2])
+    tri_n, tri_c = _tri_planes(tris)
     if not (np.array_equal(tri_n[0], tri_n[1]) and tri_c[0] == tri_c[1]):
         return None
     mat = data.geom_xmat[g].reshape(3, 3)
@@ -320,14 +326,13 @@ class _GeomSet:
             for (g, face), v in pairs.items():
                 t = first[g] + 2 * face
                 partners[t : t + 2, : len(v)] = v
-        nrm = np.cross(tris[:, 0] - tris[:, 2], tris[:, 1] - tris[:, 2])
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), _MINVAL)
+        nrm, tri_c = _tri_planes(tris)
         return cls(
             tris=tris,
             tri_geom=tri_geom,
             tri_two_sided=model.geom_type[tri_geom] != _G.mjGEOM_PLANE,
             tri_n=nrm,
-            tri_c=np.einsum("ij,ij->i", nrm, tris[:, 2]),
+            tri_c=tri_c,
             tri_tie=(partners >= 0).any(axis=1),
             flat=_scene(tris),
             curved=curved,
@@ -685,7 +690,7 @@ class EmbreeCaster:
         awake = self._moving_awake
         if awake is None:
             awake = self._awake[self._moving_trees]
-        asleep = np.count_nonzero(awake) == 0  # (a few flags: ~6x faster than .any())
+        asleep = np.count_nonzero(awake) == 0  # (a few flags: 0.26 us, .any() 0.8)
         was, self._asleep = self._asleep, asleep
         return asleep and was and self._at_bvh_pose
 

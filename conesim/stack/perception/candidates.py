@@ -106,7 +106,7 @@ def grid_clusters(xy_m: np.ndarray, cell_m: float) -> np.ndarray:
     span = cells.max(axis=0) - lo + 1
     if int(span[0]) * int(span[1]) <= _RASTER_MAX_CELLS:
         # the occupied cells as a binary image, labelled by OpenCV (8-connected): a
-        # scan's ~100 x 200 cells in ~0.05 ms, where a flood fill in Python took ~0.4
+        # slalom_10 scan's 23 points in 25 us, where the flood fill below takes 55
         ij = cells - lo
         image = np.zeros((int(span[0]), int(span[1])), dtype=np.uint8)
         image[ij[:, 0], ij[:, 1]] = 1
