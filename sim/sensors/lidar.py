@@ -247,6 +247,7 @@ class Vlp16:
             self._az_mid = np.array([0.5 * (x[0] + x[-1]) for x in az])
             self._az_half = np.array([0.5 * abs(x[0] - x[-1]) for x in az])
             self._caster.wedge_rows = (self._rots_T, self._poses, self._az_mid, self._az_half)
+            self._caster.ray_stride = N_LASERS  # ray i + 16: laser i's next azimuth
             self._filled = 0  # rays 0:_filled have their origins and directions
             self._cos = np.zeros(self.n_rays)  # |cos| of the incidence at each hit
             self._bufs = (

@@ -367,13 +367,16 @@ class _GeomSet:
         b: int | None = None,
         skip_above: bool = False,
         threads: int = 1,
+        stride: int = 1,
     ) -> None:
         """Updates the nearest hits of rays ``a:b`` (``dist`` -1 for none yet, ``geom``,
         ``cos`` = ``|normal . d|``, ``normal`` (n, 3)) from origins ``o`` (n, 3) along unit
         ``d`` (n, 3) with this set's geoms (:func:`sim.sensors.lidar_kernel.cast_rays`);
         ``skip_above``: rays rising from above the set's top are not cast (they miss it);
         ``threads``: split the rays into this many contiguous parts cast at once (each ray
-        on its own: the same numbers however they are split)."""
+        on its own: the same numbers however they are split); ``stride``: the rays cast
+        together in a packet are ``i, i + stride, ...`` (neighbours in space are cast
+        faster; the same numbers for any stride)."""
         b = len(o) if b is None else b
         if b <= a:
             return
@@ -390,7 +393,7 @@ class _GeomSet:
             self.tri_n, self.tri_c, self.tri_geom, self.tri_two_sided, self.tri_tie,
             self.partners, self.xpos, self.xmat, self.geom_size,
             0 if self.proxy is None else self.proxy.handle,
-            self.curved, self.curved_type, self.curved_pose[0], self.curved_pose[1],
+            self.curved, self.curved_type, self.curved_pose[0], self.curved_pose[1], int(stride),
         )  # fmt: skip
         self._run(lidar_kernel.cast_rays, a, b, threads, args)
 
@@ -482,6 +485,10 @@ class EmbreeCaster:
         #: (W,), half_rad (W,))``, the caller's arrays (read when the moving geoms are
         #: cast; the caller keeps a row as it was recorded until its scan ends)
         self.wedge_rows: tuple[np.ndarray, ...] | None = None
+        #: in the recorded scans, rays ``i`` and ``i + ray_stride`` are neighbours (the
+        #: same laser at the next azimuth): rays this far apart are cast together, eight
+        #: to a packet (faster than eight of one firing; the same numbers for any stride)
+        self.ray_stride = 1
         #: the recorded batches of this scan: first rays, last rays + 1, wedge rows or -1
         self._w_a: list[int] = []
         self._w_b: list[int] = []
@@ -628,7 +635,7 @@ class EmbreeCaster:
             gs, runs = moving
             o, d, gid, dist, nrm, cos = bufs
             for pa, pb in runs:
-                gs.cast(o, d, dist, gid, cos, nrm, pa, pb, skip_above=True)
+                gs.cast(o, d, dist, gid, cos, nrm, pa, pb, skip_above=True, stride=self.ray_stride)
         self._cast_static(a, b, bufs)
 
     def _start_scan(self, bufs: tuple[np.ndarray, ...]) -> None:
@@ -649,7 +656,7 @@ class EmbreeCaster:
         o, d = bufs[:2]
         sd, sg, sc, sn = self._side
         sd[a:b], sg[a:b], sn[a:b] = -1.0, -1, 0.0
-        self._static.cast(o, d, sd, sg, sc, sn, a, b, threads=threads)
+        self._static.cast(o, d, sd, sg, sc, sn, a, b, threads=threads, stride=self.ray_stride)
 
     def _probe(self, cast_s: float) -> None:
         """Decides the overlap from the first scans' serial casts at their ends (the
@@ -726,7 +733,9 @@ class EmbreeCaster:
             o, d, gid, dist, nrm, cos = bufs
             # Rays rising from above the cones (half the lasers) cannot hit them.
             for ra, rb in self._moving_runs(a, b):
-                self._moving.cast(o, d, dist, gid, cos, nrm, ra, rb, skip_above=True)
+                self._moving.cast(
+                    o, d, dist, gid, cos, nrm, ra, rb, skip_above=True, stride=self.ray_stride
+                )
 
     def _add_wedge(self, a: int, b: int, wedge: int) -> None:
         self._w_a.append(a)

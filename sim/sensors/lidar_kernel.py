@@ -5,7 +5,8 @@ describes, with the same floating-point operations in the same order as MuJoCo's
 ``engine_ray.c`` (no fast-math, no fused multiply-adds), so the scans are those of the
 vectorised numpy version it replaces, bit for bit (``benchmarks/same_scans.py``):
 
-1. the flat geoms: the first triangle along the ray (``rtcIntersect1``, float32), its
+1. the flat geoms: the first triangle along the ray (float32; ``rtcIntersect8``, eight
+   rays a packet, the hits ``rtcIntersect1`` finds one ray at a time), its
    distance recomputed in float64 against the triangle's plane; a box face that another
    box shares is settled by ``ray_box`` against all of them, nearest first, the lower geom
    id among equal distances (as ``mj_multiRay``);
@@ -31,11 +32,20 @@ embree_rt._lib()  # noqa: SLF001 - loads libembree4 and shows its symbols to num
 _isect1 = types.ExternalFunction(
     "rtcIntersect1", types.void(types.uintp, types.uintp, types.uintp)
 )  # (RTCScene, RTCRayHit*, RTCIntersectArguments* = NULL); pointers as integers
+_isect8 = types.ExternalFunction(
+    "rtcIntersect8", types.void(types.uintp, types.uintp, types.uintp, types.uintp)
+)  # (const int* valid, RTCScene, RTCRayHit8*, RTCIntersectArguments* = NULL)
 
 MINVAL = 1e-15  # mjMINVAL
 STEP_M = 1e-5  # past a proxy face before casting on
 MAX_PROXY_STEPS = 32
-BLOCK_RAYS = 64  # rays per block when threads share a batch
+BLOCK_RAYS = 64  # rays per block when threads share a batch (cast_plane)
+LANES = 8  # rays per rtcIntersect8 packet
+#: RTCRayHit8 (``embree4/rtcore_ray.h``) in 4-byte words, each field 8 lanes wide:
+#: org_xyz 0-23, tnear 24, dir_xyz 32-55, time 56, tfar 64, mask 72, id 80, flags 88,
+#: Ng 96-119, u 120, v 128, primID 136, geomID 144, instID 152 (instPrimID 160 in builds
+#: with instance arrays)
+PACKET_WORDS = 21 * LANES
 _INVALID = 0xFFFFFFFF
 _SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER = 2, 3, 4, 5  # mjtGeom
 
@@ -279,83 +289,145 @@ def _seen(cids, k, c):
 
 
 @njit(**_JIT)
+def _packet_slot() -> tuple[np.ndarray, np.ndarray, int, np.ndarray, int]:
+    """A 32-byte aligned ``RTCRayHit8`` scratch packet (float32 words, uint32 words,
+    address) and its 32-byte aligned ``valid`` mask (int32 words, address)."""
+    buf = np.zeros(PACKET_WORDS + 8, np.float32)
+    addr = buf.ctypes.data
+    off = ((32 - addr % 32) % 32) // 4
+    f = buf[off : off + PACKET_WORDS]
+    vbuf = np.zeros(2 * LANES, np.int32)
+    vaddr = vbuf.ctypes.data
+    voff = ((32 - vaddr % 32) % 32) // 4
+    return f, f.view(np.uint32), addr + off * 4, vbuf[voff : voff + LANES], vaddr + voff * 4
+
+
+@njit(**_JIT)
+def _intersect8(scene, pf, pu, paddr, valid, vaddr, o, d, dist, lanes, nl, prim, tp):
+    """First hits of the rays ``lanes[:nl]`` (``nl`` <= 8) as one ``rtcIntersect8``
+    packet, each lane the float32 ray :func:`_intersect` would cast (``tfar`` from
+    ``dist``): primitive or -1 into ``prim``, float32 ``tfar`` into ``tp``."""
+    for k in range(LANES):
+        if k >= nl:
+            valid[k] = 0
+            continue
+        i = lanes[k]
+        di = dist[i]
+        pf[k], pf[8 + k], pf[16 + k], pf[24 + k] = (
+            np.float32(o[i, 0]), np.float32(o[i, 1]), np.float32(o[i, 2]), 0.0)  # fmt: skip
+        pf[32 + k], pf[40 + k], pf[48 + k], pf[56 + k] = (
+            np.float32(d[i, 0]), np.float32(d[i, 1]), np.float32(d[i, 2]), 0.0)  # fmt: skip
+        pf[64 + k] = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
+        pu[72 + k], pu[80 + k], pu[88 + k] = _INVALID, 0, 0
+        pu[144 + k], pu[152 + k] = _INVALID, _INVALID
+        valid[k] = -1
+    _isect8(vaddr, scene, paddr, 0)
+    for k in range(nl):
+        prim[k] = -1 if pu[144 + k] == _INVALID else np.int64(pu[136 + k])
+        tp[k] = pf[64 + k]
+
+
+@njit(**_JIT)
 def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
     a, b, part, parts, o, d, dist, geom, cos, normal, top_z,
     flat, tri_n, tri_c, tri_geom, tri_two_sided, tri_tie, partners,
     box_pos, box_mat, geom_size,
-    proxy, curved, curved_type, curved_pos, curved_mat,
+    proxy, curved, curved_type, curved_pos, curved_mat, stride,
 ):  # fmt: skip
     """Updates the nearest hits of rays ``a:b`` (``dist`` -1 for none yet, ``geom``,
-    ``cos`` = |normal . d|, ``normal`` (n, 3)) with one geom set's flat and curved geoms:
-    of those rays, blocks of :data:`BLOCK_RAYS` number ``part``, ``part + parts``, ...
-    (``part`` 0, ``parts`` 1: all; threads given parts 0..k-1 of k share the work evenly
-    though one side of a scan may cost more than the other).
+    ``cos`` = |normal . d|, ``normal`` (n, 3)) with one geom set's flat and curved geoms.
     Rays rising (``d_z >= 0``) from above ``top_z`` are skipped (they miss the set).
-    ``flat`` / ``proxy``: scene handles, 0 for none."""
+    ``flat`` / ``proxy``: scene handles, 0 for none.
+
+    Each scene's first cast is made for eight rays at once (``rtcIntersect8``: the same
+    hits as one ray at a time, a packet's rays traverse the BVH together): rays ``i, i +
+    stride, ..., i + 7 stride`` (a VLP-16 scan: ``stride`` 16, one laser at eight
+    neighbouring azimuths, ~1.3x faster than eight rays of one firing; any ``stride``
+    gives the same numbers). Of the chunks of ``8 * stride`` rays from ``a``, this call
+    casts those numbered ``part``, ``part + parts``, ... (``part`` 0, ``parts`` 1: all;
+    threads given parts 0..k-1 of k share the work evenly though one side of a scan may
+    cost more than the other)."""
     # One loop, no per-ray helper taking tuples of arrays: unpacking one costs atomic
     # reference counts per array per ray (measured: 4x the whole cast).
     f, u, addr = _slot()
+    pf, pu, paddr, valid, vaddr = _packet_slot()
+    lanes = np.empty(LANES, np.int64)
+    prim = np.empty(LANES, np.int64)
+    tp = np.empty(LANES, np.float32)
     nb = np.empty(3)
     nbest = np.empty(3)
     cids = np.empty(MAX_PROXY_STEPS, np.int64)
-    for i in range(a, b):
-        if ((i - a) // BLOCK_RAYS) % parts != part:
+    chunk = LANES * stride
+    for c0 in range(a, b, chunk):
+        if ((c0 - a) // chunk) % parts != part:
             continue
-        ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
-        if not (dz < 0.0 or oz <= top_z):
-            continue
-        fox, foy, foz = np.float32(ox), np.float32(oy), np.float32(oz)
-        fdx, fdy, fdz = np.float32(dx), np.float32(dy), np.float32(dz)
-        # 1. flat geoms: the hit triangle, its plane in float64
-        di = dist[i]
-        tfar = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
-        p = -1
-        if flat != 0:
-            p, _ = _intersect(flat, f, u, addr, fox, foy, foz, fdx, fdy, fdz, tfar)
-        if p >= 0:
-            nx, ny, nz = tri_n[p, 0], tri_n[p, 1], tri_n[p, 2]
-            denom = dx * nx + dy * ny + dz * nz
-            x = (tri_c[p] - (ox * nx + oy * ny + oz * nz)) / denom
-            c = abs(denom)
-            if c < MINVAL:
-                x = -1.0
-            g = tri_geom[p]
-            front = tri_two_sided[p] or denom < -MINVAL
-            if tri_tie[p]:
-                x, g = _box_tie(p, g, ox, oy, oz, dx, dy, dz, partners, box_pos, box_mat,
-                                geom_size, nb, nbest)  # fmt: skip
-                nx, ny, nz = nbest[0], nbest[1], nbest[2]
-                c = abs(nx * dx + ny * dy + nz * dz)
-            if x >= 0 and front and (di < 0 or x < di):
-                dist[i], geom[i], cos[i] = x, g, c
-                normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
-        # 2. curved geoms: walk the proxies, test each geom met once
-        if proxy == 0:
-            continue
-        di = dist[i]
-        tfar = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
-        p, t = _intersect(proxy, f, u, addr, fox, foy, foz, fdx, fdy, fdz, tfar)
-        if p < 0:
-            continue
-        hc = p // 12
-        hx = ray_curved(curved_type[hc], curved_pos[hc], curved_mat[hc], geom_size[curved[hc]],
-                        ox, oy, oz, dx, dy, dz, nbest)  # fmt: skip
-        best = hx if hx >= 0 and (di < 0 or hx < di) else di
-        cids[0] = hc
-        nmet = _walk(proxy, f, u, addr, ox, oy, oz, dx, dy, dz, best, t, cids)
-        for k in range(1, nmet):  # the nearest met (each once, in entry order), first of equals
-            ck = cids[k]
-            if _seen(cids, k, ck):
+        for j in range(stride):
+            nl = 0
+            for k in range(LANES):
+                i = c0 + j + k * stride
+                if i >= b:
+                    break
+                if d[i, 2] < 0.0 or o[i, 2] <= top_z:
+                    lanes[nl] = i
+                    nl += 1
+            if nl == 0:
                 continue
-            xk = ray_curved(curved_type[ck], curved_pos[ck], curved_mat[ck],
-                            geom_size[curved[ck]], ox, oy, oz, dx, dy, dz, nb)  # fmt: skip
-            if xk >= 0 and (hx < 0 or xk < hx):
-                hx, hc = xk, ck
-                nbest[0], nbest[1], nbest[2] = nb[0], nb[1], nb[2]
-        if hx >= 0 and (di < 0 or hx < di):
-            dist[i], geom[i] = hx, curved[hc]
-            cos[i] = abs(nbest[0] * dx + nbest[1] * dy + nbest[2] * dz)
-            normal[i, 0], normal[i, 1], normal[i, 2] = nbest[0], nbest[1], nbest[2]
+            # 1. flat geoms: the hit triangle, its plane in float64
+            if flat != 0:
+                _intersect8(flat, pf, pu, paddr, valid, vaddr, o, d, dist, lanes, nl, prim, tp)
+                for q in range(nl):
+                    p = prim[q]
+                    if p < 0:
+                        continue
+                    i = lanes[q]
+                    ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
+                    di = dist[i]
+                    nx, ny, nz = tri_n[p, 0], tri_n[p, 1], tri_n[p, 2]
+                    denom = dx * nx + dy * ny + dz * nz
+                    x = (tri_c[p] - (ox * nx + oy * ny + oz * nz)) / denom
+                    c = abs(denom)
+                    if c < MINVAL:
+                        x = -1.0
+                    g = tri_geom[p]
+                    front = tri_two_sided[p] or denom < -MINVAL
+                    if tri_tie[p]:
+                        x, g = _box_tie(p, g, ox, oy, oz, dx, dy, dz, partners, box_pos, box_mat,
+                                        geom_size, nb, nbest)  # fmt: skip
+                        nx, ny, nz = nbest[0], nbest[1], nbest[2]
+                        c = abs(nx * dx + ny * dy + nz * dz)
+                    if x >= 0 and front and (di < 0 or x < di):
+                        dist[i], geom[i], cos[i] = x, g, c
+                        normal[i, 0], normal[i, 1], normal[i, 2] = nx, ny, nz
+            # 2. curved geoms: walk the proxies, test each geom met once
+            if proxy == 0:
+                continue
+            _intersect8(proxy, pf, pu, paddr, valid, vaddr, o, d, dist, lanes, nl, prim, tp)
+            for q in range(nl):
+                p = prim[q]
+                if p < 0:
+                    continue
+                i, t = lanes[q], tp[q]
+                ox, oy, oz, dx, dy, dz = o[i, 0], o[i, 1], o[i, 2], d[i, 0], d[i, 1], d[i, 2]
+                di = dist[i]
+                hc = p // 12
+                hx = ray_curved(curved_type[hc], curved_pos[hc], curved_mat[hc],
+                                geom_size[curved[hc]], ox, oy, oz, dx, dy, dz, nbest)  # fmt: skip
+                best = hx if hx >= 0 and (di < 0 or hx < di) else di
+                cids[0] = hc
+                nmet = _walk(proxy, f, u, addr, ox, oy, oz, dx, dy, dz, best, t, cids)
+                for k in range(1, nmet):  # the nearest met (each once, in entry order), first of equals
+                    ck = cids[k]
+                    if _seen(cids, k, ck):
+                        continue
+                    xk = ray_curved(curved_type[ck], curved_pos[ck], curved_mat[ck],
+                                    geom_size[curved[ck]], ox, oy, oz, dx, dy, dz, nb)  # fmt: skip
+                    if xk >= 0 and (hx < 0 or xk < hx):
+                        hx, hc = xk, ck
+                        nbest[0], nbest[1], nbest[2] = nb[0], nb[1], nb[2]
+                if hx >= 0 and (di < 0 or hx < di):
+                    dist[i], geom[i] = hx, curved[hc]
+                    cos[i] = abs(nbest[0] * dx + nbest[1] * dy + nbest[2] * dz)
+                    normal[i, 0], normal[i, 1], normal[i, 2] = nbest[0], nbest[1], nbest[2]
 
 
 @njit(**_JIT)

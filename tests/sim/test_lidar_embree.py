@@ -59,14 +59,16 @@ def test_busy_street_scans_equal(yaw_rad: float) -> None:
     np.testing.assert_allclose(ra, rb, atol=1e-5, rtol=0)
 
 
-def test_threads_give_the_same_scans_bit_for_bit() -> None:
+def test_threads_and_packets_give_the_same_scans_bit_for_bit() -> None:
     # Every ray is cast on its own, so splitting a scan's 28,800 rays across 1, 2 or 3
-    # threads (interleaved 64-ray blocks) must not change one bit of it.
+    # threads (interleaved chunks), or packing other rays with it into a packet (ray
+    # strides 16, the scan's, 1 and 7), must not change one bit of it.
     world = _scenario_world("busy_street")
     scans = []
-    for threads in (1, 2, 3):
+    for threads, stride in ((1, 16), (2, 16), (3, 16), (1, 1), (1, 7)):
         lidar = Vlp16(world, LidarConfig(threads=threads), np.random.default_rng(5))
         lidar._caster.overlap = threads > 1  # noqa: SLF001  (split now, not after the probe)
+        lidar._caster.ray_stride = stride  # noqa: SLF001
         scans.append((lidar.scan_now(), lidar.last_labels))
     (c1, l1), rest = scans[0], scans[1:]
     assert len(c1.xyz_m) > 15000
@@ -74,6 +76,69 @@ def test_threads_give_the_same_scans_bit_for_bit() -> None:
         for name in ("xyz_m", "intensity", "ring", "t_s"):
             np.testing.assert_array_equal(getattr(c, name), getattr(c1, name))
         np.testing.assert_array_equal(lab.geom_id, l1.geom_id)
+
+
+def test_packets_find_what_single_rays_find() -> None:
+    # rtcIntersect8 against rtcIntersect1, lane by lane: the same primitive and the same
+    # float32 tfar, bit for bit, for busy_street's flat triangles and its curved geoms'
+    # proxies; rays from the car's LiDAR (its scan) and from random points of the street
+    # in random directions, with random tfar (-1: none yet), and packets of 1 to 8 lanes.
+    from numba import njit
+
+    from sim.sensors import lidar_kernel as kern
+
+    @njit
+    def single(scene, o, d, dist, prim, tp):
+        f, u, addr = kern._slot()
+        for i in range(len(o)):
+            di = dist[i]
+            tfar = np.float32(di + 1e-3) if di >= 0 else np.float32(1e30)
+            prim[i], tp[i] = kern._intersect(
+                scene, f, u, addr, np.float32(o[i, 0]), np.float32(o[i, 1]),
+                np.float32(o[i, 2]), np.float32(d[i, 0]), np.float32(d[i, 1]),
+                np.float32(d[i, 2]), tfar,
+            )  # fmt: skip
+
+    @njit
+    def packets(scene, o, d, dist, sizes, prim, tp):
+        pf, pu, paddr, valid, vaddr = kern._packet_slot()
+        lanes = np.empty(8, np.int64)
+        p8 = np.empty(8, np.int64)
+        t8 = np.empty(8, np.float32)
+        i, s = 0, 0
+        while i < len(o):
+            nl = min(sizes[s % len(sizes)], len(o) - i)
+            for k in range(nl):
+                lanes[k] = i + k
+            kern._intersect8(scene, pf, pu, paddr, valid, vaddr, o, d, dist, lanes, nl, p8, t8)
+            for k in range(nl):
+                prim[i + k], tp[i + k] = p8[k], t8[k]
+            i += nl
+            s += 1
+
+    world = _scenario_world("busy_street")
+    lidar = Vlp16(world, LidarConfig(), np.random.default_rng(5))
+    lidar.scan_now()
+    gs = lidar._caster._static  # noqa: SLF001
+    rng = np.random.default_rng(11)
+    n = 20000
+    o_rand = rng.uniform([-20.0, -15.0, 0.1], [80.0, 15.0, 6.0], (n, 3))
+    d_rand = rng.normal(size=(n, 3))
+    d_rand /= np.linalg.norm(d_rand, axis=1, keepdims=True)
+    o = np.concatenate([lidar._origin, o_rand])  # noqa: SLF001
+    d = np.concatenate([lidar._dirs_world, d_rand])  # noqa: SLF001
+    dist = np.where(rng.random(len(o)) < 0.5, -1.0, rng.uniform(0.0, 60.0, len(o)))
+    sizes = rng.integers(1, 9, 97)
+    hits = 0
+    for scene in (gs.flat, gs.proxy):
+        p1, t1 = np.zeros(len(o), np.int64), np.zeros(len(o), np.float32)
+        p8, t8 = np.zeros(len(o), np.int64), np.zeros(len(o), np.float32)
+        single(scene.handle, o, d, dist, p1, t1)
+        packets(scene.handle, o, d, dist, sizes, p8, t8)
+        np.testing.assert_array_equal(p8, p1)
+        np.testing.assert_array_equal(t8.view(np.uint32), t1.view(np.uint32))
+        hits += int((p1 >= 0).sum())
+    assert hits > 10000
 
 
 def test_scans_equal_while_a_cone_is_knocked_over() -> None:
