@@ -415,7 +415,8 @@ def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
                 best = hx if hx >= 0 and (di < 0 or hx < di) else di
                 cids[0] = hc
                 nmet = _walk(proxy, f, u, addr, ox, oy, oz, dx, dy, dz, best, t, cids)
-                for k in range(1, nmet):  # the nearest met (each once, in entry order), first of equals
+                # the nearest met (each once, in entry order), the first of equals
+                for k in range(1, nmet):
                     ck = cids[k]
                     if _seen(cids, k, ck):
                         continue
