@@ -54,6 +54,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from conesim.msgs import PointCloud
 from sim.sensors import lidar_model
 from sim.sensors.delay import period_ticks
+from sim.sensors.rows import repeat_rows
 from sim.world import WORLD_GEOMGROUP, World
 
 #: elevation of laser id 0..15 (degrees), in firing order
@@ -315,7 +316,7 @@ class Vlp16:
             np.matmul(
                 self._dirs_lidar[lo:hi].reshape(k, per, 3), self._rots_T[k0 : k1 + 1], out=out
             )
-            self._origin[lo:hi].reshape(k, per, 3)[:] = self._poses[k0 : k1 + 1, None, :]
+            repeat_rows(self._origin[lo:hi], self._poses[k0 : k1 + 1])
             return
         for kk, ra, rb in runs:
             np.matmul(self._dirs_lidar[ra:rb], self._rots_T[kk], out=self._dirs_world[ra:rb])

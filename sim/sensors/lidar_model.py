@@ -53,7 +53,10 @@ def returns(geom_id, dist, cos, range_min_m, range_max_m, dropout_k_refl, dropou
             i = idx[j]
             snr = dropout_k_refl[geom_id[i]] * cos[i]
             snr /= max(dist[i], 0.1) ** 2
-            p[j] = -np.expm1(-snr)
+            # 1 - e^-40 rounds to 1.0 (e^-40 ~ 4e-18 is below half an ulp of 1), as does
+            # expm1 of anything beyond: the same p for a quarter to half of the returns
+            # without the call (slalom_10's 14,400 returns: 151 -> 140 us)
+            p[j] = 1.0 if snr > 40.0 else -np.expm1(-snr)
     return idx, p
 
 

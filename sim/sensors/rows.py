@@ -23,3 +23,16 @@ def put_rows(a: np.ndarray, i: np.ndarray, v: np.ndarray) -> None:
         return
     row = np.dtype((np.void, a.dtype.itemsize * a.shape[1]))
     a.view(row)[i] = np.ascontiguousarray(v, a.dtype).view(row)
+
+
+def repeat_rows(out: np.ndarray, src: np.ndarray) -> None:
+    """``out[:] = np.repeat(src, per, axis=0)`` (``per = len(out) // len(src)``) for
+    C-contiguous (n, k) arrays of one dtype, each row copied as one item (a broadcast
+    assignment of an (n, 3) array copies 3 elements at a time: 144 us for the LiDAR's
+    28,800 origins, ~4x this)."""
+    k = len(src)
+    if not (out.flags.c_contiguous and src.flags.c_contiguous and out.dtype == src.dtype):
+        out.reshape(k, -1, out.shape[1])[:] = src[:, None, :]
+        return
+    row = np.dtype((np.void, out.dtype.itemsize * out.shape[1]))
+    out.view(row).reshape(k, -1)[:] = src.view(row)

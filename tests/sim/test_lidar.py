@@ -139,6 +139,24 @@ def test_intensity_model_hand_numbers():
     assert out.tolist() == [22, 220, 198]
 
 
+def test_dropout_probability_of_strong_returns_is_one_without_expm1():
+    # lidar_model.returns gives p = 1.0 for snr > 40 without calling expm1: 1 - e^-40
+    # (e^-40 = 4.2e-18, below half an ulp of 1, 1.1e-16) already rounds to 1.0, and so
+    # does everything beyond; at and below 40 the call's values, e.g. 1 - e^-1 = 0.632
+    from sim.sensors import lidar_model
+
+    snr = np.array([40.0, np.nextafter(40.0, 50.0), 41.0, 1e3, 1e300, 1.0, 39.0])
+    assert (-np.expm1(-snr[:5]) == 1.0).all()
+    k = np.full(1, 1.0)  # geom 0's k R_eff: snr = cos * 1 / r^2 with r = 1 m
+    n = len(snr)
+    idx, p = lidar_model.returns(
+        np.zeros(n, np.int32), np.ones(n), snr, 0.5, 100.0, k, True
+    )  # fmt: skip
+    assert idx.tolist() == list(range(n))
+    np.testing.assert_array_equal(p, -np.expm1(-snr))
+    assert p[5] == pytest.approx(0.632, abs=1e-3) and p[:5].tolist() == [1.0] * 5
+
+
 def _flying_car(world: World, speed_mps: float) -> None:
     """Gravity off, the car lifted off the ground, gliding forward at constant speed."""
     m, d = world.model, world.data

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.sensors.rows import put_rows, take_rows
+from sim.sensors.rows import put_rows, repeat_rows, take_rows
 
 
 def test_take_and_put_rows_equal_fancy_indexing() -> None:
@@ -21,3 +21,16 @@ def test_take_and_put_rows_equal_fancy_indexing() -> None:
     put_rows(b, i, v)
     np.testing.assert_array_equal(b[i], v)
     assert (b.sum(axis=1) != 0).sum() == 200
+
+
+def test_repeat_rows_equals_np_repeat() -> None:
+    rng = np.random.default_rng(3)
+    src = rng.normal(size=(50, 3))
+    out = np.zeros((50 * 576, 3))
+    repeat_rows(out, src)
+    np.testing.assert_array_equal(out, np.repeat(src, 576, axis=0))
+    # a strided source (every other row) takes numpy's broadcast, the same rows
+    wide = rng.normal(size=(8, 3))
+    out2 = np.zeros((4 * 5, 3))
+    repeat_rows(out2, wide[::2])
+    np.testing.assert_array_equal(out2, np.repeat(wide[::2], 5, axis=0))
