@@ -26,7 +26,13 @@ import numpy as np
 import torch
 
 from conesim.stack.interfaces import CropClassifier
-from conesim.stack.perception.cnn import CnnMeta, ConeNet, load_cnn, to_input
+from conesim.stack.perception.cnn import (
+    CnnMeta,
+    ConeNet,
+    load_cnn,
+    to_input,
+    to_input_channels_last,
+)
 from conesim.stack.perception.config import (
     CLASSIFIER_NAMES,
     DEFAULT_WEIGHTS,
@@ -162,7 +168,7 @@ class CnnClassifier(_Thresholded):
     def predict_proba(self, crops_rgb: np.ndarray) -> np.ndarray:
         if len(crops_rgb) == 0:
             return np.zeros(0)
-        x = to_input(crops_rgb, self.meta).contiguous(memory_format=torch.channels_last)
+        x = to_input_channels_last(crops_rgb, self.meta)
         return torch.sigmoid(self.net.infer(x)).double().numpy()
 
 

@@ -127,12 +127,40 @@ def rgb_to_lab(crops_rgb: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(c.reshape(n * h, w, 3), cv2.COLOR_RGB2LAB).reshape(n, h, w, 3)
 
 
+@functools.lru_cache(maxsize=16)
+def _lab_table(lab_mean: tuple[float, ...], lab_std: tuple[float, ...]) -> np.ndarray:
+    """(1, 256, 3) float32: ``(float32(v) - mean) / std`` per LAB channel for every 8-bit
+    value ``v``, in float32 (the same two float32 operations as on the image itself)."""
+    v = np.repeat(np.arange(256, dtype=np.float32)[:, None], 3, axis=1)
+    v -= np.asarray(lab_mean, dtype=np.float32)
+    v /= np.asarray(lab_std, dtype=np.float32)
+    return v[None]
+
+
+def _normalised_lab(crops_rgb: np.ndarray, meta: CnnMeta) -> np.ndarray:
+    """Crops (N, S, S, 3) uint8 RGB -> normalised LAB (N, S, S, 3) float32, through a
+    table of the 256 values per channel (one pass instead of a cast, a subtraction and
+    a division: the same floats)."""
+    lab = rgb_to_lab(crops_rgb)
+    n, h, w, _ = lab.shape
+    if n == 0:
+        return np.zeros(lab.shape, np.float32)
+    table = _lab_table(tuple(meta.lab_mean), tuple(meta.lab_std))
+    return cv2.LUT(lab.reshape(n * h, w, 3), table).reshape(n, h, w, 3)
+
+
 def to_input(crops_rgb: np.ndarray, meta: CnnMeta) -> torch.Tensor:
     """Crops (N, S, S, 3) uint8 RGB -> normalised LAB tensor (N, 3, S, S) float32."""
-    lab = rgb_to_lab(crops_rgb).astype(np.float32)
-    lab -= np.asarray(meta.lab_mean, dtype=np.float32)
-    lab /= np.asarray(meta.lab_std, dtype=np.float32)
-    return torch.from_numpy(np.ascontiguousarray(lab.transpose(0, 3, 1, 2)))
+    return torch.from_numpy(
+        np.ascontiguousarray(_normalised_lab(crops_rgb, meta).transpose(0, 3, 1, 2))
+    )
+
+
+def to_input_channels_last(crops_rgb: np.ndarray, meta: CnnMeta) -> torch.Tensor:
+    """:func:`to_input` in ``torch.channels_last`` memory (the layout the classifier's
+    convolutions run fastest in), without the round trip through (N, 3, S, S) memory:
+    the (N, S, S, 3) array is that layout already."""
+    return torch.from_numpy(_normalised_lab(crops_rgb, meta)).permute(0, 3, 1, 2)
 
 
 def check_weights(weights_path: Path) -> int:

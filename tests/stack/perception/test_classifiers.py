@@ -123,3 +123,40 @@ def test_infer_gives_the_forward_pass_bit_for_bit(weights):
                 want = net(xl)
                 assert want.shape[0] == n
                 assert torch.equal(net.infer(xl), want)
+
+
+def test_normalised_lab_inputs_are_the_cast_subtract_divide_floats():
+    # to_input's table of 256 values per channel holds (float32(v) - mean) / std, the
+    # float32 operations once made on every pixel: the same tensor, bit for bit, for
+    # crops with every 8-bit value; the channels-last input is the same numbers in the
+    # layout the convolutions want, and the classifier's probabilities are unchanged.
+    import torch
+
+    from conesim.stack.perception.classifiers import CnnClassifier
+    from conesim.stack.perception.cnn import (
+        CnnMeta,
+        rgb_to_lab,
+        to_input,
+        to_input_channels_last,
+    )
+
+    rng = np.random.default_rng(4)
+    crops = rng.integers(0, 256, (7, 32, 32, 3), dtype=np.uint8)
+    crops[0].reshape(-1)[:768] = np.arange(768) % 256  # every value in every channel
+    for meta in (CnnMeta(), CnnMeta(lab_mean=(137.3, 121.9, 140.2), lab_std=(51.7, 9.3, 17.1))):
+        lab = rgb_to_lab(crops).astype(np.float32)
+        lab -= np.asarray(meta.lab_mean, dtype=np.float32)
+        lab /= np.asarray(meta.lab_std, dtype=np.float32)
+        want = torch.from_numpy(np.ascontiguousarray(lab.transpose(0, 3, 1, 2)))
+        got = to_input(crops, meta)
+        assert got.is_contiguous() and torch.equal(got, want)
+        last = to_input_channels_last(crops, meta)
+        assert last.is_contiguous(memory_format=torch.channels_last)
+        assert torch.equal(last, want)
+    assert to_input(crops[:0], CnnMeta()).shape == (0, 3, 32, 32)
+    clf = CnnClassifier.load()
+    with torch.inference_mode():
+        old = torch.sigmoid(
+            clf.net.infer(to_input(crops, clf.meta).contiguous(memory_format=torch.channels_last))
+        )
+    np.testing.assert_array_equal(clf.predict_proba(crops), old.double().numpy())
