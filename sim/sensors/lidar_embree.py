@@ -511,6 +511,7 @@ class EmbreeCaster:
         self._static.cast(o, d, dist, gid, cos, nrm)
         lidar_kernel.merge(dist, gid, cos, nrm, dist.copy(), gid.copy(), cos.copy(), nrm.copy(),
                            0, 1, 1.0)  # fmt: skip
+        lidar_kernel.cut(dist, gid, nrm, 0, 1, 1.0)
         rows = (np.eye(3)[None], np.zeros((1, 3)), np.zeros(1), np.full(1, 0.1))
         lidar_kernel.wedge_hits(*rows, np.zeros(1, np.int64), np.zeros((1, 3)), np.ones(1),
                                 np.zeros(1, bool))  # fmt: skip
@@ -784,12 +785,24 @@ class EmbreeCaster:
             self._cast_moving(pa, pb, bufs)
         self._pending = (0, 0)
         o, d, gid, dist, nrm, cos = bufs
+        # nothing handed to the worker: the static geoms cast into the scan buffers after
+        # the moving ones, which is what the merge of their own buffers gives (the
+        # nearest, the moving geoms' hit among equals: each cast keeps only strictly
+        # nearer hits), without the merge and the buffers' resets (~0.25 ms a scan)
+        direct = self._static_from == 0 and not self._futures
         if n > self._static_from:
             # split only where the cast is worth a hand-off (the overlap's criterion)
             split = self.threads if self.overlap else 1
-            self._cast_static(self._static_from, n, bufs, threads=split)
+            if direct:
+                self._static.cast(o, d, dist, gid, cos, nrm, 0, n, threads=split,
+                                  stride=self.ray_stride)  # fmt: skip
+            else:
+                self._cast_static(self._static_from, n, bufs, threads=split)
         if probe:
             self._probe(time.perf_counter() - t0)
         self._static_from = n
         self._wait_static()
-        lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n, float(cutoff))
+        if direct:
+            lidar_kernel.cut(dist, gid, nrm, 0, n, float(cutoff))
+        else:
+            lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n, float(cutoff))

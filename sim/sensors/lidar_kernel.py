@@ -448,6 +448,15 @@ def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b, cutoff):
 
 
 @njit(**_JIT)
+def cut(dist, geom, normal, a, b, cutoff):
+    """Rays ``a:b``: a hit beyond ``cutoff`` becomes none, as in :func:`merge`."""
+    for i in range(a, b):
+        if dist[i] > cutoff:
+            dist[i], geom[i] = -1.0, -1
+            normal[i, 0], normal[i, 1], normal[i, 2] = 0.0, 0.0, 0.0
+
+
+@njit(**_JIT)
 def wedge_hits(rt, origin, mid, half, rows, centres, radii, out):
     """``out[s]``: may a ray of the wedge in row ``rows[s]`` meet one of the spheres
     (``centres`` (M, 3), ``radii`` (M,))? A wedge is every direction from ``origin[k]``
