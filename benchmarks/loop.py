@@ -15,7 +15,8 @@ slices and scan, inside physics), ``physics`` net of the LiDAR, and the stack's 
 stages (``perception`` is candidates + crops + classifier).
 
 The LiDAR rows (this checkout, one process, the same 28,800 rays of a 10 Hz scan from the
-start pose, interleaved repeat by repeat): the project's scan with each backend (casts +
+start pose after 2 s of settling, the cones at rest and asleep as in a run, interleaved
+repeat by repeat): the project's scan with each backend (casts +
 float64 hits + noise, intensity, dropout, labels; the embree backend with its static cast
 on 2 threads, the default, and on 1), bare ``mj_multiRay`` (the 50 per-tick calls), and
 bare ``embreex`` casts of the triangles the embree backend casts (embreex's own scenes and
@@ -42,6 +43,7 @@ sys.path.insert(0, str(HERE))
 from revisions import UnknownRevision, checkouts, repo_root, run_python  # noqa: E402  (not a package)
 
 REPEATS = 9
+SETTLE_TICKS = 1000  # 2 s at 500 Hz
 
 
 def measure_run(scenario: str, duration_s: float, overrides: dict) -> dict:
@@ -114,6 +116,9 @@ def lidar_rows(scene: str) -> dict[str, float]:
     layout = build_layout(sc, path, component_rng(sc.seed, "course"))
     world = build_world(layout.cones, layout.props, sc.lighting)
     m, d = world.model, world.data
+    # 2 s of physics first, the car standing: the cones settle and fall asleep, as in a run
+    # (awake, they would be checked for motion every tick; the scans are of a world at rest)
+    mujoco.mj_step(m, d, SETTLE_TICKS)
     lidars = {(b, t): Vlp16(world, LidarConfig(backend=b, threads=t), np.random.default_rng(0))
               for b, t in (("embree", 2), ("embree", 1), ("mujoco", 1))}  # fmt: skip
     ref = lidars["mujoco", 1]
