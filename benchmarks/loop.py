@@ -14,15 +14,17 @@ its median ratio to this checkout in the same round. Stages: ``lidar`` (the VLP-
 slices and scan, inside physics), ``physics`` net of the LiDAR, and the stack's own
 stages (``perception`` is candidates + crops + classifier).
 
-The LiDAR rows (this checkout, one process, the same 28,800 rays of a 10 Hz scan from the
-start pose after 2 s of settling, the cones at rest and asleep as in a run, interleaved
-repeat by repeat): the project's scan with each backend (casts +
-float64 hits + noise, intensity, dropout, labels; the embree backend with its static cast
-on 2 threads, the default, and on 1), bare ``mj_multiRay`` (the 50 per-tick calls), and
-bare ``embreex`` casts of the triangles the embree backend casts (embreex's own scenes and
-batch ``run``, one thread: the first hits of all the rays, float32, without the float64
-hits, the walk through the curved geoms' proxies or the sensor model). CPU ms is the
-calling thread's: a 2-thread scan's second thread does not show in it.
+The LiDAR rows (the same 28,800 rays of a 10 Hz scan from the start pose after 2 s of
+settling, the cones at rest and asleep as in a run, the casters interleaved repeat by
+repeat in one process: this checkout's in this process, or with ``--compare`` each code's
+in a process of its own, the codes in turns for ``--rounds`` rounds): the project's scan
+with each backend (casts + float64 hits + noise, intensity, dropout, labels; the embree
+backend with its static cast on 2 threads, the default, and on 1), bare ``mj_multiRay``
+(the 50 per-tick calls), and bare ``embreex`` casts of the triangles the embree backend
+casts (embreex's own scenes and batch ``run``, one thread: the first hits of all the
+rays, float32, without the float64 hits, the walk through the curved geoms' proxies or
+the sensor model). CPU ms is the calling thread's: a 2-thread scan's second thread does
+not show in it.
 """
 
 from __future__ import annotations
@@ -91,6 +93,29 @@ def _child(root: Path, scenario: str, duration: float, overrides: dict) -> dict:
 
 
 # -- the LiDAR rows ----------------------------------------------------------------------
+_LIDAR_CHILD = """
+import json, os, statistics, sys, time
+os.environ.setdefault("MUJOCO_GL", "egl")
+import conesim
+assert conesim.__file__.startswith({root!r}), conesim.__file__
+REPEATS, SETTLE_TICKS = {repeats!r}, {settle!r}
+{source}
+print(json.dumps(lidar_rows({scene!r})))
+"""
+
+
+def _lidar_child(root: Path, scene: str) -> dict[str, list[float]]:
+    """:func:`lidar_rows` of the code in ``root``, in a process of its own."""
+    code = _LIDAR_CHILD.format(
+        root=str(root),
+        repeats=REPEATS,
+        settle=SETTLE_TICKS,
+        source=inspect.getsource(embreex_scene) + "\n\n" + inspect.getsource(lidar_rows),
+        scene=scene,
+    )
+    return json.loads(run_python(root, code))
+
+
 def embreex_scene(tris):
     """An embreex scene of float32 triangles (T, 3, 3), committed."""
     import numpy as np
@@ -210,22 +235,39 @@ def loop_tables(results: dict, scenarios: list[str], rounds: int, duration_s: fl
 
 
 def lidar_tables(lidar: dict) -> list:
-    """One rich table per scene: each caster's wall and CPU ms per scan and their ratio to
-    the bare embreex casts (the names wrap, the numbers do not)."""
+    """One rich table per scene: each caster's wall ms per scan (the median of the rounds)
+    with its ratio to the bare embreex casts of the same run in brackets, per code, and
+    this checkout's calling-thread CPU ms (the names wrap, the numbers do not)."""
     from rich.table import Table
 
+    bare = "bare embreex casts (float32 first hits)"
     tables = []
-    for scene, rows in lidar.items():
+    for scene in next(iter(lidar.values())):
+        runs = {code: lidar[code][scene] for code in lidar}
+        n = len(runs["this checkout"])
         t = Table(
             title=f"LiDAR, {scene}: one 10 Hz scan (28,800 rays), median of {REPEATS}",
-            caption="/ bare: the ratio to the bare embreex casts",
+            caption=(f"median of {n} rounds, the codes in turns; " if n > 1 else "")
+            + "(x): the ratio to the bare embreex casts of the same run",
         )
         t.add_column("caster", ratio=1)
-        for head in ("wall ms", "/ bare", "CPU ms", "/ bare"):
-            t.add_column(head, justify="right", no_wrap=True)
-        bw, bc = rows["bare embreex casts (float32 first hits)"]
-        for k, (w, c) in rows.items():
-            t.add_row(k, f"{1e3 * w:.2f}", f"{w / bw:.2f}", f"{1e3 * c:.2f}", f"{c / bc:.2f}")
+        t.add_column("wall ms (x)", justify="right", no_wrap=True)
+        t.add_column("CPU ms", justify="right", no_wrap=True)
+        for code in list(runs)[1:]:
+            t.add_column(f"{code} (x)", justify="right", no_wrap=True)
+        for k in runs["this checkout"][0]:
+            cells = []
+            for code, rounds in runs.items():
+                have = [r for r in rounds if k in r]
+                if not have:
+                    cells.append("n/a")
+                    continue
+                wall = statistics.median(r[k][0] for r in have)
+                ratio = statistics.median(r[k][0] / r[bare][0] for r in have)
+                cells.append(f"{1e3 * wall:.2f} ({ratio:.2f})")
+                if code == "this checkout":
+                    cells.append(f"{1e3 * statistics.median(r[k][1] for r in have):.2f}")
+            t.add_row(k, *cells)
         tables.append(t)
     return tables
 
@@ -241,6 +283,43 @@ def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
         con.print(t)
 
 
+def _loop_rounds(codes: list, args: argparse.Namespace) -> dict[str, dict[str, list[dict]]]:
+    """The closed loops: each code per scenario per round, in turns."""
+    results: dict[str, dict[str, list[dict]]] = {
+        c: {s: [] for s in args.scenarios} for c, _, _ in codes
+    }
+    # not counted: a fresh checkout's first run compiles its numba kernels
+    # (5-8 s, cached in its tree) and fills Mesa's shader cache
+    for scenario in args.scenarios:
+        for _, tree, over in codes:
+            _child(tree, scenario, 0.5, over)
+    for r in range(args.rounds):
+        for scenario in args.scenarios:
+            for label, tree, over in codes:
+                out = _child(tree, scenario, args.duration, over)
+                results[label][scenario].append(out)
+                print(f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}", flush=True)
+    return results
+
+
+def _lidar_rounds(codes: list, rounds: int) -> dict[str, dict[str, list[dict]]]:
+    """The LiDAR rows: this checkout's in this process, or each code's in a process of
+    its own, in turns, ``rounds`` times (a revision without these parts is left out)."""
+    scenes = ("busy_street", "slalom_10")
+    if len(codes) == 1:
+        return {"this checkout": {s: [lidar_rows(s)] for s in scenes}}
+    lidar: dict[str, dict[str, list[dict]]] = {c: {s: [] for s in scenes} for c, _, _ in codes}
+    for r in range(rounds):
+        for s in scenes:
+            for label, tree, _ in codes:
+                try:
+                    lidar[label][s].append(_lidar_child(tree, s))
+                except RuntimeError as e:
+                    print(f"round {r + 1}: LiDAR rows of {label}: {e}")
+            print(f"round {r + 1}: LiDAR rows of {s}", flush=True)
+    return lidar
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenarios", nargs="+", default=["slalom_10", "busy_street"])
@@ -254,6 +333,7 @@ def main() -> int:
     args = ap.parse_args()
     root = repo_root(HERE)
     results: dict[str, dict[str, list[dict]]] = {}
+    lidar: dict[str, dict[str, list[dict]]] = {}
     try:
         with checkouts(root, args.compare) as trees:
             codes: list[tuple[str, Path, dict]] = [
@@ -261,25 +341,11 @@ def main() -> int:
                 *((sha, tree, {}) for sha, tree in trees),
             ]
             if not args.no_loop:
-                results = {c: {s: [] for s in args.scenarios} for c, _, _ in codes}
-                # not counted: a fresh checkout's first run compiles its numba kernels
-                # (5-8 s, cached in its tree) and fills Mesa's shader cache
-                for scenario in args.scenarios:
-                    for _, tree, over in codes:
-                        _child(tree, scenario, 0.5, over)
-                for r in range(args.rounds):
-                    for scenario in args.scenarios:
-                        for label, tree, over in codes:
-                            out = _child(tree, scenario, args.duration, over)
-                            results[label][scenario].append(out)
-                            print(
-                                f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}",
-                                flush=True,
-                            )
+                results = _loop_rounds(codes, args)
+            lidar = _lidar_rounds(codes, args.rounds)
     except UnknownRevision as e:
         print(f"loop.py: unknown git revision {str(e)!r}", file=sys.stderr)
         return 2
-    lidar = {s: lidar_rows(s) for s in ("busy_street", "slalom_10")}
     if args.no_loop:
         args.scenarios = []
     _print(results, lidar, args)
