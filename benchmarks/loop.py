@@ -4,11 +4,12 @@ factor, and the LiDAR casters side by side.
     python benchmarks/loop.py [--scenarios slalom_10 busy_street] [--duration 10]
                               [--rounds 3] [--compare REV ...] [--json FILE]
 
-Each round runs every code (this checkout, then each ``--compare`` revision, checked out
+Each round runs every code (this checkout and each ``--compare`` revision, checked out
 into a temporary ``git worktree`` as ``benchmarks/env_ab.py`` does) once per scenario, in
-turns, each run its own process (``PYTHONPATH`` = that checkout) with the scenario's
-default full perception for ``--duration`` simulated seconds, after one short run of each
-(not counted: a fresh checkout compiles its numba kernels). The machine's speed drifts
+turns (in the given order in even rounds, reversed in odd ones), each run its own
+process (``PYTHONPATH`` = that checkout) with the scenario's default full perception for
+``--duration`` simulated seconds, after one short run of each (not counted: a fresh
+checkout compiles its numba kernels). The machine's speed drifts
 from one minute to the next, so the table reports each code's median of the rounds and
 its median ratio to this checkout in the same round. Stages: ``lidar`` (the VLP-16's
 slices and scan, inside physics), ``physics`` net of the LiDAR, and the stack's own
@@ -283,6 +284,12 @@ def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
         con.print(t)
 
 
+def _in_turn(codes: list, r: int) -> list:
+    """The codes in round ``r``'s order: as given in even rounds, reversed in odd ones
+    (a code that always ran first or last would carry whatever that place costs)."""
+    return codes if r % 2 == 0 else codes[::-1]
+
+
 def _loop_rounds(codes: list, args: argparse.Namespace) -> dict[str, dict[str, list[dict]]]:
     """The closed loops: each code per scenario per round, in turns."""
     results: dict[str, dict[str, list[dict]]] = {
@@ -295,7 +302,7 @@ def _loop_rounds(codes: list, args: argparse.Namespace) -> dict[str, dict[str, l
             _child(tree, scenario, 0.5, over)
     for r in range(args.rounds):
         for scenario in args.scenarios:
-            for label, tree, over in codes:
+            for label, tree, over in _in_turn(codes, r):
                 out = _child(tree, scenario, args.duration, over)
                 results[label][scenario].append(out)
                 print(f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}", flush=True)
@@ -311,7 +318,7 @@ def _lidar_rounds(codes: list, rounds: int) -> dict[str, dict[str, list[dict]]]:
     lidar: dict[str, dict[str, list[dict]]] = {c: {s: [] for s in scenes} for c, _, _ in codes}
     for r in range(rounds):
         for s in scenes:
-            for label, tree, _ in codes:
+            for label, tree, _ in _in_turn(codes, r):
                 try:
                     lidar[label][s].append(_lidar_child(tree, s))
                 except RuntimeError as e:
