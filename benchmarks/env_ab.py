@@ -1,15 +1,18 @@
 """Env steps per second of this checkout against earlier revisions, side by side.
 
     python benchmarks/env_ab.py REV [REV ...] [--rounds 3] [--steps 1500] [--core 1]
+                                [--perception ground_truth|full]
 
 The machine's speed drifts by up to ~1.8x from one minute to the next, so absolute rates
 from different runs don't compare; rates measured in turns do. Each REV is checked out
-into a temporary ``git worktree``; each round then runs every code once, in turn, as its
-own process pinned to one core (``PYTHONPATH`` = that checkout): ``conesim/Slalom-v0``
-on ``--scenario`` with ground-truth perception, driven by ``benchmarks/env.py``'s
-scripted pure pursuit (the same function, sent to every process), whole episodes, resets
-excluded. The table gives each code's rates and its median ratio to this checkout's rate
-in the same round.
+into a temporary ``git worktree``; each round then runs every code once, in turn (the
+given order in even rounds, reversed in odd ones), as its own process pinned to one core
+(``PYTHONPATH`` = that checkout): ``conesim/Slalom-v0`` on ``--scenario`` with
+ground-truth perception (``--perception full``: the LiDAR, camera crops and CNN), driven
+by ``benchmarks/env.py``'s scripted pure pursuit (the same function, sent to every
+process), whole episodes, resets excluded, after one short uncounted run of each (a fresh
+checkout compiles its numba kernels). The table gives each code's rates and its
+median ratio to this checkout's rate in the same round.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ import conesim
 from conesim.envs.slalom import SlalomEnv
 assert conesim.__file__.startswith({root!r}), conesim.__file__
 {policy}
-env = SlalomEnv(scenario={scenario!r}, perception="ground_truth")
+env = SlalomEnv(scenario={scenario!r}, perception={perception!r})
 sc = env.scenario
 # The speed is [controller] target_speed_mps; revisions before it, [vehicle].
 speed = getattr(sc.controller, 'target_speed_mps', None) or sc.vehicle.target_speed_mps
@@ -53,13 +56,14 @@ print(steps / wall_s)
 """
 
 
-def _rate(root: Path, args: argparse.Namespace) -> float:
+def _rate(root: Path, args: argparse.Namespace, steps: int | None = None) -> float:
     code = _CHILD.format(
         core=args.core,
         root=str(root),
         policy=inspect.getsource(pursuit_action),
         scenario=args.scenario,
-        steps=args.steps,
+        perception=args.perception,
+        steps=args.steps if steps is None else steps,
     )
     return float(run_python(root, code))
 
@@ -70,6 +74,8 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--steps", type=int, default=1500, help="env steps per process")
     ap.add_argument("--scenario", default="slalom_10")
+    ap.add_argument("--perception", choices=["ground_truth", "full"], default="ground_truth",
+                    help="the env's perception (full: LiDAR, camera crops and CNN)")  # fmt: skip
     ap.add_argument("--core", type=int, default=1, help="CPU core to pin to (-1: no pinning)")
     args = ap.parse_args()
     root = repo_root(HERE)
@@ -77,8 +83,13 @@ def main() -> int:
         with checkouts(root, args.revs) as trees:
             codes: list[tuple[str, Path]] = [("this checkout", root), *trees]
             rates: dict[str, list[float]] = {label: [] for label, _ in codes}
+            # not counted: a fresh checkout's first run compiles its numba kernels (the
+            # full perception's LiDAR: 5-8 s, cached in its tree)
+            for _, tree in codes:
+                _rate(tree, args, steps=20)
             for r in range(args.rounds):
-                for label, tree in codes:
+                # the given order in even rounds, reversed in odd ones: no code always first
+                for label, tree in codes if r % 2 == 0 else codes[::-1]:
                     rates[label].append(_rate(tree, args))
                     print(f"round {r + 1}: {label} {rates[label][-1]:.0f} steps/s", flush=True)
     except UnknownRevision as e:
@@ -89,7 +100,7 @@ def main() -> int:
 
     ours = rates["this checkout"]
     table = Table(
-        title=f"conesim/Slalom-v0, ground truth, {args.scenario}, {args.steps} steps x "
+        title=f"conesim/Slalom-v0, {args.perception}, {args.scenario}, {args.steps} steps x "
         f"{args.rounds} rounds, in turns on core {args.core}"
     )
     for col in ("code", "steps/s per round", "median", "this checkout / it (median)"):

@@ -788,7 +788,7 @@ class EmbreeCaster:
         # nothing handed to the worker: the static geoms cast into the scan buffers after
         # the moving ones, which is what the merge of their own buffers gives (the
         # nearest, the moving geoms' hit among equals: each cast keeps only strictly
-        # nearer hits), without the merge and the buffers' resets (~0.25 ms a scan)
+        # nearer hits), without the merge (0.2 ms of a busy_street scan) and the resets
         direct = self._static_from == 0 and not self._futures
         if n > self._static_from:
             # split only where the cast is worth a hand-off (the overlap's criterion)
