@@ -3,6 +3,7 @@ factor, and the LiDAR casters side by side.
 
     python benchmarks/loop.py [--scenarios slalom_10 busy_street] [--duration 10]
                               [--rounds 3] [--compare REV ...] [--json FILE]
+                              [--no-loop | --no-lidar]
 
 Each round runs every code (this checkout and each ``--compare`` revision, checked out
 into a temporary ``git worktree`` as ``benchmarks/env_ab.py`` does) once per scenario, in
@@ -280,7 +281,7 @@ def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
     load = os.getloadavg()[0]
     for t in loop_tables(results, args.scenarios, args.rounds, args.duration, load):
         con.print(t)
-    for t in lidar_tables(lidar):
+    for t in lidar_tables(lidar) if lidar else []:
         con.print(t)
 
 
@@ -336,6 +337,7 @@ def main() -> int:
     ap.add_argument("--lidar-backend", choices=["embree", "mujoco"], default=None,
                     help="this checkout's runs: override [sensors.lidar] backend")  # fmt: skip
     ap.add_argument("--no-loop", action="store_true", help="only the LiDAR rows")
+    ap.add_argument("--no-lidar", action="store_true", help="only the closed loops")
     ap.add_argument("--json", type=Path, default=None, help="write the numbers here")
     args = ap.parse_args()
     root = repo_root(HERE)
@@ -349,7 +351,8 @@ def main() -> int:
             ]
             if not args.no_loop:
                 results = _loop_rounds(codes, args)
-            lidar = _lidar_rounds(codes, args.rounds)
+            if not args.no_lidar:
+                lidar = _lidar_rounds(codes, args.rounds)
     except UnknownRevision as e:
         print(f"loop.py: unknown git revision {str(e)!r}", file=sys.stderr)
         return 2
