@@ -1,7 +1,9 @@
 """Sensor speed on ``busy_street``: VLP-16 scans and camera frames.
 
 Run: ``MUJOCO_GL=egl python benchmarks/sensors.py`` (single process; the LiDAR is
-single-threaded). Prints a table. Ratios are measured side by side in the same run:
+single-threaded; ``taskset -c 1`` pins it to one core). Prints a table. The embree
+backend's rows time its whole scan (casts, sensor model, labels) of a settled world; the
+mujoco backend's rows compare with bare casts, side by side in the same run:
 the model's overhead is the full scan (per-tick casts + intensity, noise, dropout,
 labels) against bare ``mj_multiRay`` calls of the same rays from the same pose, in the
 same 50 per-tick batches, interleaved repeat by repeat.
@@ -122,11 +124,30 @@ def bench_camera(table: Table, scene: str) -> None:
         cam.close()
 
 
+def bench_lidar_embree(table: Table, scene: str) -> None:
+    """The default (embree) backend's scan, one thread, of a world that has settled for
+    2 s (the cones at rest and asleep, as in a run), the median of 40 scans."""
+    world = _world(scene)
+    mujoco.mj_step(world.model, world.data, 1000)
+    lidar = Vlp16(world, LidarConfig(threads=1), np.random.default_rng(0))
+    for _ in range(5):
+        _lidar_scan(lidar)
+    s = statistics.median(_lidar_scan(lidar) for _ in range(40))
+    rays_per_s = lidar.n_rays / s
+    table.add_row(
+        f"VLP-16 10 Hz scan (embree backend, 1 thread), {scene}, settled",
+        f"{1e3 * s:.2f} ms",
+        f"{rays_per_s / 1e6:.2f} M rays/s; {rays_per_s / REAL_POINTS_PER_S:.1f}x real",
+    )
+
+
 def main() -> None:
     table = Table(title="conesim sensors (this machine, one process)")
     table.add_column("what")
     table.add_column("time", justify="right")
     table.add_column("notes")
+    bench_lidar_embree(table, "busy_street")
+    bench_lidar_embree(table, "slalom_10")
     bench_lidar(table, "busy_street")
     bench_lidar(table, "slalom_10")
     bench_camera(table, "busy_street")
