@@ -53,15 +53,18 @@ def test_loop_and_lidar_tables_fit_80_columns(loop_py) -> None:
     codes = ("this checkout", "cfc59a5", "16e24d2")
     run = {"rtf": 1.5, "stages": {s: 0.012345 for s in STAGES}}
     results = {c: {"busy_street": [run, run]} for c in codes}
-    lidar = {"busy_street": {k: (0.0123, 0.0119) for k in CASTERS}}
+    # the LiDAR rows of each code (--compare: each its own process, two rounds)
+    rows = {k: (0.0123, 0.0119) for k in CASTERS}
+    lidar = {c: {"busy_street": [rows, rows]} for c in codes}
     lines = _render(
         loop_py.loop_tables(results, ["busy_street"], 2, 10.0, 2.5) + loop_py.lidar_tables(lidar)
     )
     text = "\n".join(lines)
     assert max(len(line) for line in lines) <= 80
     assert "…" not in text
-    # every stage and code whole, the numbers unbroken (12.3 ms per simulated s)
-    for word in (*STAGES, *codes, "real-time factor", "12", "1.50", "1.00", "12.30"):
+    # every stage and code whole, the numbers unbroken (12.3 ms per simulated s; a
+    # scan's 12.30 ms, 1.00x the bare casts)
+    for word in (*STAGES, *codes, "real-time factor", "12", "1.50", "1.00", "12.30 (1.00)"):
         assert word in text
     # a caster's name may wrap, but each of its words is there
     for name in CASTERS:
