@@ -49,6 +49,11 @@ from sim.sensors.lidar_kernel import MINVAL as _MINVAL
 from sim.sensors.rows import take_rows
 
 _G = mujoco.mjtGeom
+# geom types as ints: numpy compares an array with a pybind11 enum one element at a time
+# through Python (~0.7 us each: 3.4 ms for a cone set's 5,056 triangles), with an int in C
+_PLANE, _BOX, _MESH = int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH)
+_SPHERE, _CAPSULE, _ELLIPSOID = (
+    int(_G.mjGEOM_SPHERE), int(_G.mjGEOM_CAPSULE), int(_G.mjGEOM_ELLIPSOID))  # fmt: skip
 FLAT_TYPES = (int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH))
 CURVED_TYPES = (
     int(_G.mjGEOM_SPHERE),
@@ -155,11 +160,11 @@ def triangulate(
     types = model.geom_type[geoms]
     pos, mat, size = data.geom_xpos, data.geom_xmat, model.geom_size
     parts, ids = [], []
-    box = geoms[types == _G.mjGEOM_BOX]
+    box = geoms[types == _BOX]
     if len(box):
         parts.append(_box_tris(size[box], pos[box], mat[box]))
         ids.append(np.repeat(box, 12))
-    plane = geoms[types == _G.mjGEOM_PLANE]
+    plane = geoms[types == _PLANE]
     if len(plane):
         half = np.where(size[plane, :2] > 0, size[plane, :2], _PLANE_INF_M)
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)[None] * half[:, None, :]
@@ -167,7 +172,7 @@ def triangulate(
         w = _to_world(quad, pos[plane], mat[plane])
         parts.append(w[:, [[0, 1, 2], [0, 2, 3]]].reshape(-1, 3, 3))
         ids.append(np.repeat(plane, 2))
-    for g in geoms[types == _G.mjGEOM_MESH]:
+    for g in geoms[types == _MESH]:
         mid = model.geom_dataid[g]
         v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
         f0, nf = model.mesh_faceadr[mid], model.mesh_facenum[mid]
@@ -187,11 +192,11 @@ def proxy_half_sizes(model: mujoco.MjModel, geoms: np.ndarray) -> np.ndarray:
     t = model.geom_type[geoms]
     r = s[:, 0]
     half = np.where(
-        (t == _G.mjGEOM_SPHERE)[:, None],
+        (t == _SPHERE)[:, None],
         r[:, None].repeat(3, 1),
-        np.stack([r, r, s[:, 1] + np.where(t == _G.mjGEOM_CAPSULE, r, 0.0)], axis=1),
+        np.stack([r, r, s[:, 1] + np.where(t == _CAPSULE, r, 0.0)], axis=1),
     )
-    half = np.where((t == _G.mjGEOM_ELLIPSOID)[:, None], s, half)
+    half = np.where((t == _ELLIPSOID)[:, None], s, half)
     return half * (1.0 + _PROXY_PAD) + _PROXY_PAD
 
 
@@ -243,18 +248,30 @@ def coplanar_partners(
     rb = np.linalg.norm(size, axis=1)
     near = np.linalg.norm(pos[:, None] - pos[None], axis=2) <= rb[:, None] + rb[None] + 1e-6
     sides = np.array([-1.0, 1.0])
-    for i, j in zip(*np.nonzero(np.triu(near, 1)), strict=True):
-        ni, nj = mat[i].T, mat[j].T  # rows: the local axes (face normals) in the world
-        for a in range(3):
-            for b in range(3):
-                c = ni[a] @ nj[b]
-                if abs(abs(c) - 1.0) > 1e-9:
-                    continue
-                oi = ni[a] @ pos[i] + sides * size[i, a]
-                oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
-                for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
-                    out.setdefault((int(boxes[i]), 2 * a + int(si)), []).append(int(boxes[j]))
-                    out.setdefault((int(boxes[j]), 2 * b + int(sj)), []).append(int(boxes[i]))
+    axes = mat.transpose(0, 2, 1)  # rows: each box's local axes (face normals) in the world
+    # The candidates, all at once: (pair, a, b) with parallel axes and two face planes
+    # within 1e-6 of each other (busy_street's facades: ~2,000 near pairs, 50 ms when
+    # tried one by one). Only they take the exact tests below, which keep 1e-9: any
+    # rounding between the two is ~1e-14, so the same faces pass.
+    pi, pj = np.nonzero(np.triu(near, 1))
+    cos = np.einsum("pak,pbk->pab", axes[pi], axes[pj])
+    par = np.abs(np.abs(cos) - 1.0) <= 1e-6
+    k, a_, b_ = np.nonzero(par)
+    i_, j_ = pi[k], pj[k]
+    off_i = np.einsum("kx,kx->k", axes[i_, a_], pos[i_])[:, None] + sides * size[i_, a_][:, None]
+    off_j = (np.einsum("kx,kx->k", axes[j_, b_], pos[j_])[:, None]
+             + sides * size[j_, b_][:, None]) * np.sign(cos[k, a_, b_])[:, None]  # fmt: skip
+    close = (np.abs(off_i[:, :, None] - off_j[:, None, :]) < 1e-6).any(axis=(1, 2))
+    for i, j, a, b in zip(i_[close], j_[close], a_[close], b_[close], strict=True):
+        ni, nj = axes[i], axes[j]
+        c = ni[a] @ nj[b]
+        if abs(abs(c) - 1.0) > 1e-9:
+            continue
+        oi = ni[a] @ pos[i] + sides * size[i, a]
+        oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
+        for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
+            out.setdefault((int(boxes[i]), 2 * int(a) + int(si)), []).append(int(boxes[j]))
+            out.setdefault((int(boxes[j]), 2 * int(b) + int(sj)), []).append(int(boxes[i]))
     return {k: sorted(set(v)) for k, v in out.items()}
 
 
@@ -297,7 +314,7 @@ class _GeomSet:
         cast analytically, first, and the BVH holds the rest: a plane the size of the
         world in a BVH is met by every ray's traversal (busy_street's static cast 3.45 ->
         2.84 ms a scan, slalom_10's, the ground alone, 1.02 -> 0.20)."""
-        planes = geoms[model.geom_type[geoms] == _G.mjGEOM_PLANE]
+        planes = geoms[model.geom_type[geoms] == _PLANE]
         if len(planes) == 1:
             ptris, _ = triangulate(model, data, planes)
             plane = _plane_params(model, data, int(planes[0]), ptris)
@@ -315,7 +332,7 @@ class _GeomSet:
         curved = geoms[np.isin(model.geom_type[geoms], CURVED_TYPES)]
         pos, mat = data.geom_xpos[curved].copy(), data.geom_xmat[curved].copy()
         proxies = _box_tris(proxy_half_sizes(model, curved), pos, mat)
-        boxes = geoms[model.geom_type[geoms] == _G.mjGEOM_BOX]
+        boxes = geoms[model.geom_type[geoms] == _BOX]
         pairs = coplanar_partners(model, data, boxes)
         k = max((len(v) for v in pairs.values()), default=0)
         partners = np.full((len(tris), k), -1, np.int64)  # per triangle
@@ -330,7 +347,7 @@ class _GeomSet:
         return cls(
             tris=tris,
             tri_geom=tri_geom,
-            tri_two_sided=model.geom_type[tri_geom] != _G.mjGEOM_PLANE,
+            tri_two_sided=model.geom_type[tri_geom] != _PLANE,
             tri_n=nrm,
             tri_c=tri_c,
             tri_tie=(partners >= 0).any(axis=1),

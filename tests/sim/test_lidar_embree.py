@@ -449,3 +449,59 @@ def test_a_plane_is_cast_analytically_to_the_same_numbers() -> None:
         hit = outs[0][1] == 0
         assert 5000 < hit.sum() < n - 2000  # hits and misses, near edges and not
         assert len(geoms) == 1 or (outs[0][1] > 0).sum() > 1000  # the boxes too
+
+
+def _partners_one_by_one(model, data, boxes):
+    """coplanar_partners as first written: every near pair, axis pair and face pair
+    tested in turn (the reference the vectorised candidates must agree with)."""
+    out: dict = {}
+    pos, mat = data.geom_xpos[boxes], data.geom_xmat[boxes].reshape(-1, 3, 3)
+    size = model.geom_size[boxes]
+    rb = np.linalg.norm(size, axis=1)
+    near = np.linalg.norm(pos[:, None] - pos[None], axis=2) <= rb[:, None] + rb[None] + 1e-6
+    sides = np.array([-1.0, 1.0])
+    for i, j in zip(*np.nonzero(np.triu(near, 1)), strict=True):
+        ni, nj = mat[i].T, mat[j].T
+        for a in range(3):
+            for b in range(3):
+                c = ni[a] @ nj[b]
+                if abs(abs(c) - 1.0) > 1e-9:
+                    continue
+                oi = ni[a] @ pos[i] + sides * size[i, a]
+                oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
+                for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
+                    out.setdefault((int(boxes[i]), 2 * a + int(si)), []).append(int(boxes[j]))
+                    out.setdefault((int(boxes[j]), 2 * b + int(sj)), []).append(int(boxes[i]))
+    return {k: sorted(set(v)) for k, v in out.items()}
+
+
+def test_coplanar_partners_equal_the_one_by_one_tests() -> None:
+    # Boxes on a 1 m grid, half a metre or a quarter wide, turned by 0, 90, 180 or 3 deg:
+    # many share face planes (touching, or in line further apart), some only nearly.
+    # The vectorised candidates (1e-6) followed by the exact tests (1e-9) must name the
+    # same faces and partners as testing every pair; and on busy_street's facades too.
+    from sim.sensors.lidar_embree import coplanar_partners
+
+    rng = np.random.default_rng(0)
+    found = 0
+    for _ in range(10):
+        xml = ["<mujoco><worldbody>"]
+        for _ in range(60):
+            x, y = rng.integers(0, 6), rng.integers(0, 6)
+            z, yaw = rng.choice([0.5, 0.5, 1.0]), rng.choice([0.0, 90.0, 180.0, 3.0])
+            sx, sy = rng.choice([0.5, 0.25]), rng.choice([0.5, 0.25])
+            size, euler = f"{sx} {sy} 0.5", f"0 0 {yaw}"
+            xml.append(f"<geom type='box' pos='{x} {y} {z}' size='{size}' euler='{euler}'/>")
+        m = mujoco.MjModel.from_xml_string("".join(xml) + "</worldbody></mujoco>")
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        boxes = np.arange(m.ngeom)
+        want = _partners_one_by_one(m, d, boxes)
+        assert coplanar_partners(m, d, boxes) == want
+        found += len(want)
+    assert found > 1000
+    world = _scenario_world("busy_street")
+    m, d = world.model, world.data
+    boxes = np.flatnonzero(m.geom_type == mujoco.mjtGeom.mjGEOM_BOX)
+    want = _partners_one_by_one(m, d, boxes)
+    assert len(want) > 300 and coplanar_partners(m, d, boxes) == want
