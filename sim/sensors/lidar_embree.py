@@ -78,8 +78,10 @@ _OVERLAP_AT = (0.5, 0.875)
 #: on this 2-vCPU machine a second busy thread slows the first. Measured in turns with
 #: the overlap forced on and off, 10 s runs, after the ground was cast analytically:
 #: slalom_10 (~0.3 ms) RTF 7.03 on vs 8.28 off (6 pairs), busy_street (~2.8 ms) 5.60 vs
-#: 5.63 (8 pairs): a win only for casts well above busy_street's
-_OVERLAP_MIN_S = 3e-3
+#: 5.63 (8 pairs); after the packet casts busy_street (~2 ms, up to ~3.4 in the
+#: machine's slow phases, which had crossed the 3 ms this was) 4.74 vs 5.13 (8 pairs, the
+#: median ratio 0.94): never a win here, so only for casts far above busy_street's
+_OVERLAP_MIN_S = 6e-3
 _PROBE_SCANS = 3
 _PROBE_SKIP = 1
 

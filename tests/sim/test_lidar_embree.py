@@ -326,14 +326,14 @@ def test_the_overlap_is_decided_by_the_median_of_three_serial_casts_after_the_fi
     caster = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
     assert caster.overlap is None
     caster._probe(50e-3)  # noqa: SLF001  (the first scan is not counted)
-    for s in (0.2e-3, 9e-3):  # undecided until the third: then 3 ms or more turns it on
+    for s in (0.2e-3, 9e-3):  # undecided until the third: then 6 ms or more turns it on
         caster._probe(s)  # noqa: SLF001
         assert caster.overlap is None
-    caster._probe(2.9e-3)  # noqa: SLF001  (median 2.9 ms)
+    caster._probe(5.9e-3)  # noqa: SLF001  (median 5.9 ms)
     assert caster.overlap is False
     on = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 2)
     if on.overlap is None:  # (False from the start where this process has one CPU)
-        for s in (0.0, 0.2e-3, 9e-3, 3e-3):  # the first skipped; median 3 ms
+        for s in (0.0, 0.2e-3, 9e-3, 6e-3):  # the first skipped; median 6 ms
             on._probe(s)  # noqa: SLF001
         assert on.overlap is True
     one = EmbreeCaster(world.model, world.data, WORLD_GEOMGROUP, world.chassis_body_id, 1)
