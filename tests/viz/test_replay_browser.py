@@ -24,22 +24,29 @@ FLAGS = [
     "--disable-component-update",
     "--disable-sync",
     "--window-size=800,600",
-    "--virtual-time-budget=4000",
+    # At most 5 s of real time for the page. --virtual-time-budget=4000 (virtual time)
+    # hung this Chromium (156, Debian 12) in about 1 run of 3, in a CI run twice in a
+    # row past 90 s; with --timeout, 0 hangs in 10 runs here, 2.4-3.1 s each.
+    "--timeout=5000",
 ]
 
 
-def screenshot(html: Path, png: Path, profile: Path, attempts: int = 2) -> None:
-    """Screenshots ``html``; one retry (a loaded 2-core machine can stall Chromium)."""
+def screenshot(html: Path, png: Path, profile: Path, attempts: int = 3) -> None:
+    """Screenshots ``html``, retried with a fresh profile (a loaded 2-core machine can
+    stall Chromium); a failure says what Chromium printed last."""
+    last = ""
     for attempt in range(attempts):
         cmd = [CHROMIUM, *FLAGS, f"--user-data-dir={profile}_{attempt}"]
         cmd += [f"--screenshot={png}", html.resolve().as_uri()]
         try:
-            subprocess.run(cmd, capture_output=True, timeout=90, check=False)
+            out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, check=False)
+            last = f"exit {out.returncode}: " + " | ".join(out.stderr.strip().splitlines()[-3:])
         except subprocess.TimeoutExpired:
+            last = "timed out after 60 s"
             continue
         if png.is_file() and png.stat().st_size > 0:
             return
-    pytest.fail(f"chromium wrote no screenshot of {html} in {attempts} attempts")
+    pytest.fail(f"chromium wrote no screenshot of {html} in {attempts} attempts ({last})")
 
 
 @pytest.mark.skipif(
