@@ -1,7 +1,10 @@
 """Sensor speed on ``busy_street``: VLP-16 scans and camera frames.
 
 Run: ``MUJOCO_GL=egl python benchmarks/sensors.py`` (single process; the LiDAR is
-single-threaded; ``taskset -c 1`` pins it to one core). Prints a table. The embree
+single-threaded; ``taskset -c 1`` pins it to one core). Prints a table.
+``--compare REV ... [--rounds 5] [--core 1]`` times only the embree scan rows, this
+checkout against each REV (a temporary worktree), each code its own pinned process, in
+turns. The embree
 backend's rows time its whole scan (casts, sensor model, labels) of a settled world; the
 mujoco backend's rows compare with bare casts, side by side in the same run:
 the model's overhead is the full scan (per-tick casts + intensity, noise, dropout,
@@ -124,16 +127,41 @@ def bench_camera(table: Table, scene: str) -> None:
         cam.close()
 
 
-def bench_lidar_embree(table: Table, scene: str) -> None:
+def embree_scan_s(scene: str) -> float:
     """The default (embree) backend's scan, one thread, of a world that has settled for
-    2 s (the cones at rest and asleep, as in a run), the median of 40 scans."""
-    world = _world(scene)
+    2 s (the cones at rest and asleep, as in a run): the median of 40 scans (s). Sent as
+    source to other revisions' processes by ``--compare``: only APIs they have."""
+    import statistics
+
+    import mujoco
+    import numpy as np
+
+    from conesim.rng import component_rng
+    from conesim.scenario import build_layout, load_scenario
+    from sim.sensors.lidar import LidarConfig, Vlp16
+    from sim.world import build_world
+
+    sc, path = load_scenario(scene)
+    layout = build_layout(sc, path, component_rng(sc.seed, "course"))
+    world = build_world(layout.cones, layout.props, sc.lighting)
     mujoco.mj_step(world.model, world.data, 1000)
     lidar = Vlp16(world, LidarConfig(threads=1), np.random.default_rng(0))
+
+    def scan() -> float:
+        t0 = time.perf_counter()
+        for _ in range(lidar.ticks_per_scan):
+            lidar.on_tick()
+        return time.perf_counter() - t0
+
     for _ in range(5):
-        _lidar_scan(lidar)
-    s = statistics.median(_lidar_scan(lidar) for _ in range(40))
-    rays_per_s = lidar.n_rays / s
+        scan()
+    return statistics.median(scan() for _ in range(40))
+
+
+def bench_lidar_embree(table: Table, scene: str) -> None:
+    """:func:`embree_scan_s` of ``scene`` as a row."""
+    s = embree_scan_s(scene)
+    rays_per_s = 28_800 / s
     table.add_row(
         f"VLP-16 10 Hz scan (embree backend, 1 thread), {scene}, settled",
         f"{1e3 * s:.2f} ms",
@@ -141,7 +169,71 @@ def bench_lidar_embree(table: Table, scene: str) -> None:
     )
 
 
-def main() -> None:
+_CHILD = """
+import os, sys, time
+os.environ.setdefault("MUJOCO_GL", "egl")
+if {core} >= 0:
+    os.sched_setaffinity(0, {{{core}}})
+import conesim
+assert conesim.__file__.startswith({root!r}), conesim.__file__
+{source}
+print(embree_scan_s({scene!r}))
+"""
+
+
+def compare(revs: list[str], rounds: int, core: int) -> int:
+    """The embree scan rows of this checkout and of ``revs`` (temporary worktrees), each
+    code in a process of its own pinned to ``core``, in turns (the order reversed every
+    other round): one table, each code's milliseconds per round, median and ratio."""
+    import inspect
+    import sys
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    sys.path.insert(0, str(here))
+    from revisions import UnknownRevision, checkouts, repo_root, run_python
+
+    root = repo_root(here)
+    scenes = ("busy_street", "slalom_10")
+    try:
+        with checkouts(root, revs) as trees:
+            codes = [("this checkout", root), *trees]
+            ms: dict = {(c, s): [] for c, _ in codes for s in scenes}
+            for r in range(rounds):
+                for scene in scenes:
+                    for label, tree in codes if r % 2 == 0 else codes[::-1]:
+                        code = _CHILD.format(core=core, root=str(tree), scene=scene,
+                                             source=inspect.getsource(embree_scan_s))  # fmt: skip
+                        ms[label, scene].append(1e3 * float(run_python(tree, code)))
+                print(f"round {r + 1} of {rounds}", flush=True)
+    except UnknownRevision as e:
+        print(f"sensors.py: unknown git revision {str(e)!r}", file=sys.stderr)
+        return 2
+    table = Table(title=f"embree scan, 1 thread, settled world, core {core}: ms, in turns")
+    for col in ("scene", "code", "ms per round", "median", "this / it"):
+        table.add_column(col, justify="right" if col in ("median", "this / it") else "left")
+    for scene in scenes:
+        ours = ms["this checkout", scene]
+        for label, _ in codes:
+            xs = ms[label, scene]
+            ratio = statistics.median(o / x for o, x in zip(ours, xs, strict=True))
+            table.add_row(scene, label, ", ".join(f"{x:.2f}" for x in xs),
+                          f"{statistics.median(xs):.2f}", f"{ratio:.2f}")  # fmt: skip
+    Console().print(table)
+    return 0
+
+
+def main() -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--compare", nargs="+", metavar="REV", default=None,
+                    help="only the embree scan rows, against these revisions")  # fmt: skip
+    ap.add_argument("--rounds", type=int, default=5, help="with --compare")
+    ap.add_argument("--core", type=int, default=1, help="with --compare: -1 for no pinning")
+    args = ap.parse_args()
+    if args.compare:
+        return compare(args.compare, args.rounds, args.core)
     table = Table(title="conesim sensors (this machine, one process)")
     table.add_column("what")
     table.add_column("time", justify="right")
@@ -152,7 +244,8 @@ def main() -> None:
     bench_lidar(table, "slalom_10")
     bench_camera(table, "busy_street")
     Console().print(table)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
