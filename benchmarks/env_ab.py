@@ -26,7 +26,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from env import pursuit_action  # noqa: E402  (benchmarks/ is not a package)
-from revisions import UnknownRevision, checkouts, repo_root, run_python  # noqa: E402
+from revisions import UnknownRevision, checkouts, in_turn, repo_root, run_python  # noqa: E402
 
 _CHILD = """
 import math, os, sys, time
@@ -88,8 +88,7 @@ def main() -> int:
             for _, tree in codes:
                 _rate(tree, args, steps=20)
             for r in range(args.rounds):
-                # the given order in even rounds, reversed in odd ones: no code always first
-                for label, tree in codes if r % 2 == 0 else codes[::-1]:
+                for label, tree in in_turn(codes, r):
                     rates[label].append(_rate(tree, args))
                     print(f"round {r + 1}: {label} {rates[label][-1]:.0f} steps/s", flush=True)
     except UnknownRevision as e:

@@ -44,7 +44,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from revisions import UnknownRevision, checkouts, repo_root, run_python  # noqa: E402  (not a package)
+from revisions import UnknownRevision, checkouts, in_turn, repo_root, run_python  # noqa: E402  (not a package)
 
 REPEATS = 9
 SETTLE_TICKS = 1000  # 2 s at 500 Hz
@@ -285,12 +285,6 @@ def _print(results: dict, lidar: dict, args: argparse.Namespace) -> None:
         con.print(t)
 
 
-def _in_turn(codes: list, r: int) -> list:
-    """The codes in round ``r``'s order: as given in even rounds, reversed in odd ones
-    (a code that always ran first or last would carry whatever that place costs)."""
-    return codes if r % 2 == 0 else codes[::-1]
-
-
 def _loop_rounds(codes: list, args: argparse.Namespace) -> dict[str, dict[str, list[dict]]]:
     """The closed loops: each code per scenario per round, in turns."""
     results: dict[str, dict[str, list[dict]]] = {
@@ -303,7 +297,7 @@ def _loop_rounds(codes: list, args: argparse.Namespace) -> dict[str, dict[str, l
             _child(tree, scenario, 0.5, over)
     for r in range(args.rounds):
         for scenario in args.scenarios:
-            for label, tree, over in _in_turn(codes, r):
+            for label, tree, over in in_turn(codes, r):
                 out = _child(tree, scenario, args.duration, over)
                 results[label][scenario].append(out)
                 print(f"round {r + 1}: {scenario} {label} RTF {out['rtf']:.2f}", flush=True)
@@ -319,7 +313,7 @@ def _lidar_rounds(codes: list, rounds: int) -> dict[str, dict[str, list[dict]]]:
     lidar: dict[str, dict[str, list[dict]]] = {c: {s: [] for s in scenes} for c, _, _ in codes}
     for r in range(rounds):
         for s in scenes:
-            for label, tree, _ in _in_turn(codes, r):
+            for label, tree, _ in in_turn(codes, r):
                 try:
                     lidar[label][s].append(_lidar_child(tree, s))
                 except RuntimeError as e:

@@ -1,6 +1,6 @@
 """Earlier revisions of this repository, checked out side by side for A/B benchmarks.
 
-Used by ``env_ab.py`` and ``loop.py``: each REV goes into a temporary detached git
+Used by ``env_ab.py``, ``loop.py`` and ``sensors.py``: each REV goes into a temporary detached git
 worktree, removed again when the block ends (also on an error).
 """
 
@@ -53,6 +53,12 @@ def checkouts(root: Path, revs: Sequence[str]) -> Iterator[list[tuple[str, Path]
     finally:
         for _, tree in made:
             git(root, "worktree", "remove", "--force", str(tree))
+
+
+def in_turn(codes: Sequence, r: int) -> list:
+    """The codes in round ``r``'s order: as given in even rounds, reversed in odd ones
+    (a code that always ran first or last would carry whatever that place costs)."""
+    return list(codes) if r % 2 == 0 else list(codes)[::-1]
 
 
 def run_python(root: Path, code: str) -> str:

@@ -28,7 +28,7 @@ from rich.table import Table  # noqa: E402
 from conesim.rng import component_rng  # noqa: E402
 from conesim.scenario import build_layout, load_scenario  # noqa: E402
 from sim.sensors.camera import Camera, CameraConfig  # noqa: E402
-from sim.sensors.lidar import REAL_POINTS_PER_S, LidarConfig, Vlp16  # noqa: E402
+from sim.sensors.lidar import REAL_POINTS_PER_S, LidarConfig, Vlp16, ray_directions  # noqa: E402
 from sim.world import WORLD_GEOMGROUP, LightingConfig, World, build_world  # noqa: E402
 
 REPEATS = 7
@@ -161,7 +161,7 @@ def embree_scan_s(scene: str) -> float:
 def bench_lidar_embree(table: Table, scene: str) -> None:
     """:func:`embree_scan_s` of ``scene`` as a row."""
     s = embree_scan_s(scene)
-    rays_per_s = 28_800 / s
+    rays_per_s = len(ray_directions(LidarConfig().rate_hz)[0]) / s
     table.add_row(
         f"VLP-16 10 Hz scan (embree backend, 1 thread), {scene}, settled",
         f"{1e3 * s:.2f} ms",
@@ -191,7 +191,7 @@ def compare(revs: list[str], rounds: int, core: int) -> int:
 
     here = Path(__file__).resolve().parent
     sys.path.insert(0, str(here))
-    from revisions import UnknownRevision, checkouts, repo_root, run_python
+    from revisions import UnknownRevision, checkouts, in_turn, repo_root, run_python
 
     root = repo_root(here)
     scenes = ("busy_street", "slalom_10")
@@ -201,7 +201,7 @@ def compare(revs: list[str], rounds: int, core: int) -> int:
             ms: dict = {(c, s): [] for c, _ in codes for s in scenes}
             for r in range(rounds):
                 for scene in scenes:
-                    for label, tree in codes if r % 2 == 0 else codes[::-1]:
+                    for label, tree in in_turn(codes, r):
                         code = _CHILD.format(core=core, root=str(tree), scene=scene,
                                              source=inspect.getsource(embree_scan_s))  # fmt: skip
                         ms[label, scene].append(1e3 * float(run_python(tree, code)))

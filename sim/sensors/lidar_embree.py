@@ -54,7 +54,7 @@ _G = mujoco.mjtGeom
 _PLANE, _BOX, _MESH = int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH)
 _SPHERE, _CAPSULE, _ELLIPSOID = (
     int(_G.mjGEOM_SPHERE), int(_G.mjGEOM_CAPSULE), int(_G.mjGEOM_ELLIPSOID))  # fmt: skip
-FLAT_TYPES = (int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_MESH))
+FLAT_TYPES = (_PLANE, _BOX, _MESH)
 CURVED_TYPES = (
     int(_G.mjGEOM_SPHERE),
     int(_G.mjGEOM_CAPSULE),
@@ -265,16 +265,25 @@ def coplanar_partners(
              + sides * size[j_, b_][:, None]) * np.sign(cos[k, a_, b_])[:, None]  # fmt: skip
     close = (np.abs(off_i[:, :, None] - off_j[:, None, :]) < 1e-6).any(axis=(1, 2))
     for i, j, a, b in zip(i_[close], j_[close], a_[close], b_[close], strict=True):
-        ni, nj = axes[i], axes[j]
-        c = ni[a] @ nj[b]
-        if abs(abs(c) - 1.0) > 1e-9:
-            continue
-        oi = ni[a] @ pos[i] + sides * size[i, a]
-        oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
-        for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
-            out.setdefault((int(boxes[i]), 2 * int(a) + int(si)), []).append(int(boxes[j]))
-            out.setdefault((int(boxes[j]), 2 * int(b) + int(sj)), []).append(int(boxes[i]))
+        coplanar_faces(out, boxes, axes, pos, size, int(i), int(j), int(a), int(b))
     return {k: sorted(set(v)) for k, v in out.items()}
+
+
+def coplanar_faces(out: dict, boxes, axes, pos, size, i: int, j: int, a: int, b: int) -> None:
+    """:func:`coplanar_partners`' exact test of boxes ``i`` and ``j`` (indices into
+    ``boxes``; ``axes`` (n, 3, 3) their local axes as rows, ``pos``, ``size``): where axis
+    ``a`` of one and ``b`` of the other are parallel within 1e-9 and a face plane of each
+    coincides within 1e-9, each box is added to the other's face in ``out``."""
+    sides = np.array([-1.0, 1.0])
+    ni, nj = axes[i], axes[j]
+    c = ni[a] @ nj[b]
+    if abs(abs(c) - 1.0) > 1e-9:
+        return
+    oi = ni[a] @ pos[i] + sides * size[i, a]
+    oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
+    for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
+        out.setdefault((int(boxes[i]), 2 * a + int(si)), []).append(int(boxes[j]))
+        out.setdefault((int(boxes[j]), 2 * b + int(sj)), []).append(int(boxes[i]))
 
 
 # -- scenes ---------------------------------------------------------------------------
@@ -529,7 +538,7 @@ class EmbreeCaster:
         )
         self._static.cast(o, d, dist, gid, cos, nrm)
         lidar_kernel.merge(dist, gid, cos, nrm, dist.copy(), gid.copy(), cos.copy(), nrm.copy(),
-                           0, 1, 1.0)  # fmt: skip
+                           0, 1)  # fmt: skip
         lidar_kernel.cut(dist, gid, nrm, 0, 1, 1.0)
         rows = (np.eye(3)[None], np.zeros((1, 3)), np.zeros(1), np.full(1, 0.1))
         lidar_kernel.wedge_hits(*rows, np.zeros(1, np.int64), np.zeros((1, 3)), np.ones(1),
@@ -588,8 +597,7 @@ class EmbreeCaster:
             moving.cast(o, vec, dist, geomid, cos, normal)
         self._check_static()
         self._static.cast(o, vec, dist, geomid, cos, normal)
-        far = dist > cutoff
-        dist[far], geomid[far], normal[far] = -1.0, -1, 0.0
+        lidar_kernel.cut(dist, geomid, normal, 0, n, float(cutoff))
 
     # -- deferred, slice by slice ----------------------------------------------------
     def record(
@@ -821,7 +829,6 @@ class EmbreeCaster:
             self._probe(time.perf_counter() - t0)
         self._static_from = n
         self._wait_static()
-        if direct:
-            lidar_kernel.cut(dist, gid, nrm, 0, n, float(cutoff))
-        else:
-            lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n, float(cutoff))
+        if not direct:
+            lidar_kernel.merge(dist, gid, cos, nrm, *self._side, 0, n)
+        lidar_kernel.cut(dist, gid, nrm, 0, n, float(cutoff))

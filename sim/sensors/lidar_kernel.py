@@ -342,7 +342,7 @@ def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
     Each scene's first cast is made for eight rays at once (``rtcIntersect8``: the same
     hits as one ray at a time, a packet's rays traverse the BVH together): rays ``i, i +
     stride, ..., i + 7 stride`` (a VLP-16 scan: ``stride`` 16, one laser at eight
-    neighbouring azimuths, ~1.3x faster than eight rays of one firing; any ``stride``
+    neighbouring azimuths, ~1.2x faster than eight rays of one firing; any ``stride``
     gives the same numbers). Of the chunks of ``8 * stride`` rays from ``a``, this call
     casts those numbered ``part``, ``part + parts``, ... (``part`` 0, ``parts`` 1: all;
     threads given parts 0..k-1 of k share the work evenly though one side of a scan may
@@ -432,24 +432,21 @@ def cast_rays(  # noqa: C901, PLR0912, PLR0915 - one loop on purpose, see below
 
 
 @njit(**_JIT)
-def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b, cutoff):
+def merge(dist, geom, cos, normal, sdist, sgeom, scos, snormal, a, b):
     """Rays ``a:b``: the hit in the ``s*`` buffers (another geom set's) replaces the one in
     ``dist, geom, cos, normal`` where it is strictly nearer (the first set wins ties, as if
-    the second had been cast after it); then a hit beyond ``cutoff`` becomes none (``dist``
-    and ``geom`` -1, ``normal`` 0, as ``mj_multiRay`` past its cutoff)."""
+    the second had been cast after it)."""
     for i in range(a, b):
         x = sdist[i]
         if x >= 0 and (dist[i] < 0 or x < dist[i]):
             dist[i], geom[i], cos[i] = x, sgeom[i], scos[i]
             normal[i, 0], normal[i, 1], normal[i, 2] = snormal[i, 0], snormal[i, 1], snormal[i, 2]
-        if dist[i] > cutoff:
-            dist[i], geom[i] = -1.0, -1
-            normal[i, 0], normal[i, 1], normal[i, 2] = 0.0, 0.0, 0.0
 
 
 @njit(**_JIT)
 def cut(dist, geom, normal, a, b, cutoff):
-    """Rays ``a:b``: a hit beyond ``cutoff`` becomes none, as in :func:`merge`."""
+    """Rays ``a:b``: a hit beyond ``cutoff`` becomes none (``dist`` and ``geom`` -1,
+    ``normal`` 0, as ``mj_multiRay`` past its cutoff)."""
     for i in range(a, b):
         if dist[i] > cutoff:
             dist[i], geom[i] = -1.0, -1

@@ -28,8 +28,8 @@ def put_rows(a: np.ndarray, i: np.ndarray, v: np.ndarray) -> None:
 def repeat_rows(out: np.ndarray, src: np.ndarray) -> None:
     """``out[:] = np.repeat(src, per, axis=0)`` (``per = len(out) // len(src)``) for
     C-contiguous (n, k) arrays of one dtype, each row copied as one item (a broadcast
-    assignment of an (n, 3) array copies 3 elements at a time: 144 us for the LiDAR's
-    28,800 origins, ~4x this)."""
+    assignment of an (n, 3) array copies 3 elements at a time: the LiDAR's 28,800
+    origins from 50 poses in 136 us that way, 31 us this way)."""
     k = len(src)
     if not (out.flags.c_contiguous and src.flags.c_contiguous and out.dtype == src.dtype):
         out.reshape(k, -1, out.shape[1])[:] = src[:, None, :]

@@ -142,11 +142,13 @@ def test_intensity_model_hand_numbers():
 def test_dropout_probability_of_strong_returns_is_one_without_expm1():
     # lidar_model.returns gives p = 1.0 for snr > 40 without calling expm1: 1 - e^-40
     # (e^-40 = 4.2e-18, below half an ulp of 1, 1.1e-16) already rounds to 1.0, and so
-    # does everything beyond; at and below 40 the call's values, e.g. 1 - e^-1 = 0.632
+    # does everything beyond; at and below 40 the call's values, e.g. 1 - e^-1 = 0.632,
+    # and 1 - e^-30 and 1 - e^-36 (9.4e-14 and 2.3e-16 below 1: a shortcut taken that
+    # early would give 1.0 for them)
     from sim.sensors import lidar_model
 
-    snr = np.array([40.0, np.nextafter(40.0, 50.0), 41.0, 1e3, 1e300, 1.0, 39.0])
-    assert (-np.expm1(-snr[:5]) == 1.0).all()
+    snr = np.array([40.0, np.nextafter(40.0, 50.0), 41.0, 1e3, 1e300, 1.0, 39.0, 30.0, 36.0])
+    assert (-np.expm1(-snr[:5]) == 1.0).all() and (-np.expm1(-snr[7:]) < 1.0).all()
     k = np.full(1, 1.0)  # geom 0's k R_eff: snr = cos * 1 / r^2 with r = 1 m
     n = len(snr)
     idx, p = lidar_model.returns(

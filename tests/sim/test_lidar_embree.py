@@ -452,26 +452,19 @@ def test_a_plane_is_cast_analytically_to_the_same_numbers() -> None:
 
 
 def _partners_one_by_one(model, data, boxes):
-    """coplanar_partners as first written: every near pair, axis pair and face pair
-    tested in turn (the reference the vectorised candidates must agree with)."""
+    """coplanar_partners without its vectorised candidates: the exact test of every near
+    pair and axis pair in turn (what the candidates must not lose any of)."""
+    from sim.sensors.lidar_embree import coplanar_faces
+
     out: dict = {}
-    pos, mat = data.geom_xpos[boxes], data.geom_xmat[boxes].reshape(-1, 3, 3)
+    pos, axes = data.geom_xpos[boxes], data.geom_xmat[boxes].reshape(-1, 3, 3).transpose(0, 2, 1)
     size = model.geom_size[boxes]
     rb = np.linalg.norm(size, axis=1)
     near = np.linalg.norm(pos[:, None] - pos[None], axis=2) <= rb[:, None] + rb[None] + 1e-6
-    sides = np.array([-1.0, 1.0])
     for i, j in zip(*np.nonzero(np.triu(near, 1)), strict=True):
-        ni, nj = mat[i].T, mat[j].T
         for a in range(3):
             for b in range(3):
-                c = ni[a] @ nj[b]
-                if abs(abs(c) - 1.0) > 1e-9:
-                    continue
-                oi = ni[a] @ pos[i] + sides * size[i, a]
-                oj = (nj[b] @ pos[j] + sides * size[j, b]) * np.sign(c)
-                for si, sj in zip(*np.nonzero(np.abs(oi[:, None] - oj[None]) < 1e-9), strict=True):
-                    out.setdefault((int(boxes[i]), 2 * a + int(si)), []).append(int(boxes[j]))
-                    out.setdefault((int(boxes[j]), 2 * b + int(sj)), []).append(int(boxes[i]))
+                coplanar_faces(out, boxes, axes, pos, size, int(i), int(j), a, b)
     return {k: sorted(set(v)) for k, v in out.items()}
 
 
@@ -479,7 +472,8 @@ def test_coplanar_partners_equal_the_one_by_one_tests() -> None:
     # Boxes on a 1 m grid, half a metre or a quarter wide, turned by 0, 90, 180 or 3 deg:
     # many share face planes (touching, or in line further apart), some only nearly.
     # The vectorised candidates (1e-6) followed by the exact tests (1e-9) must name the
-    # same faces and partners as testing every pair; and on busy_street's facades too.
+    # same faces and partners as the exact test of every pair; and on busy_street's
+    # facades too.
     from sim.sensors.lidar_embree import coplanar_partners
 
     rng = np.random.default_rng(0)

@@ -313,7 +313,7 @@ class PurePursuitController:
         if hi - lo >= 2:
             f = self._feet
             same = f is not None and f[0] is pose and f[1] is self._path
-            feet = self._feet[2] if same else None
+            feet = f[2] if same else None
             j, t = _nearest_reusing(xy, lo, hi, np.array([pose.x_m, pose.y_m]), feet)
         else:
             j, t = 0, 0.0
