@@ -127,6 +127,44 @@ def bench_camera(table: Table, scene: str) -> None:
         cam.close()
 
 
+def bench_frame_threads(table: Table, scene: str, rounds: int = 9) -> None:
+    """1080p frames drawn in the calling thread and on two llvmpipe rasteriser threads
+    (``frame_threads`` 0 / 2), in turns, the process allowed on every core for this row
+    (it is pinned to one by ``taskset`` for the others)."""
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    pinned = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    try:
+        world = _world(scene)
+        cams = {
+            n: Camera(world, CameraConfig(frame_threads=n), np.random.default_rng(0))
+            for n in (0, 2)
+        }
+        times: dict[int, list[float]] = {0: [], 2: []}
+        for r in range(rounds + 1):  # the first round warms up (the threads' context)
+            for n in (0, 2) if r % 2 else (2, 0):
+                world.data.time += 1e-3
+                t0 = time.perf_counter()
+                cams[n].render()
+                if r:
+                    times[n].append(time.perf_counter() - t0)
+        threaded = cams[2]._frame_gl_state is not None  # noqa: SLF001
+        for cam in cams.values():
+            cam.close()
+    finally:
+        os.sched_setaffinity(0, pinned)
+    med = {n: 1e3 * statistics.median(t) for n, t in times.items()}
+    note = f"in turns, {rounds} each, {os.cpu_count()} cores: {med[0] / med[2]:.2f}x"
+    if not threaded:
+        note = "no rasteriser threads here (not llvmpipe on EGL): both in-thread"
+    table.add_row(
+        f"camera frame 1920x1080, {scene}, in-thread / 2 rasteriser threads",
+        f"{med[0]:.0f} / {med[2]:.0f} ms",
+        note,
+    )
+
+
 def embree_scan_s(scene: str) -> float:
     """The default (embree) backend's scan, one thread, of a world that has settled for
     2 s (the cones at rest and asleep, as in a run): the median of 40 scans (s). Sent as
@@ -243,6 +281,7 @@ def main() -> int:
     bench_lidar(table, "busy_street")
     bench_lidar(table, "slalom_10")
     bench_camera(table, "busy_street")
+    bench_frame_threads(table, "busy_street")
     Console().print(table)
     return 0
 

@@ -43,6 +43,7 @@ waits for its draw first (not for what ``then`` does with it: the recorder's JPE
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import sys
@@ -94,6 +95,13 @@ class CameraConfig(BaseModel):
     noise_std: float = Field(2.0, ge=0.0, le=30.0, description="grey levels")
     direct_crops: bool = True
     antialias_samples: int = Field(0, ge=0, le=8, description="MSAA samples (0 = off)")
+    frame_threads: int | None = Field(
+        None,
+        ge=0,
+        le=16,
+        description="llvmpipe rasteriser threads for full frames (None: one per core the "
+        "process may run on, up to 4, none on one core; 0: in the calling thread)",
+    )
 
 
 @dataclass(frozen=True)
@@ -180,6 +188,8 @@ class Camera:
         #: 4x4, ``lidar`` -> camera optical frame
         self.T_cam_from_lidar = np.linalg.inv(T_body_cam) @ T_body_lidar
         self._gl_state: _Gl | None = None
+        #: full frames' GL state (a threaded llvmpipe screen), made at the first full frame
+        self._frame_gl_state: _Gl | None = None
         self._vopt = mujoco.MjvOption()
         self._vopt.geomgroup[_HIDDEN_GROUP] = 0
         self._vopt.geomgroup[MERGED_GROUP] = 1  # the props' merged meshes ...
@@ -215,19 +225,52 @@ class Camera:
             self._gl_state = _Gl(self._world.model, self.width_px, self.height_px, self._cam_id)
         return self._gl_state
 
+    def frame_threads(self) -> int:
+        """The rasteriser threads full frames are drawn with (0: in the calling thread)."""
+        n = self.config.frame_threads
+        if n is None:
+            cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+            n = min(cores, 4) if cores > 1 else 0
+        return n
+
+    def _frame_gl(self) -> _Gl:
+        """The GL state for full-size frames: a context on an EGL display of its own whose
+        llvmpipe screen has :meth:`frame_threads` rasteriser threads (a full frame is
+        fill-bound: 1080p busy_street ~1.4x faster on two threads than in the calling
+        thread, whose context the crops keep: threads cost them more than they give).
+        The same pixels, bit for bit (llvmpipe splits the frame into tiles; tested). The
+        crops' state where there are no threads to have (one core, another GL backend or
+        driver, no Mesa surfaceless platform)."""
+        gl = self._gl()
+        if self._frame_gl_state is None:
+            threads = self.frame_threads()
+            display = _threaded_display(threads) if threads > 0 and gl.llvmpipe() else None
+            if display is None:
+                return gl
+            self._frame_gl_state = _Gl(
+                self._world.model,
+                self.width_px,
+                self.height_px,
+                self._cam_id,
+                context=_EglContext(display),
+            )
+        return self._frame_gl_state
+
     def _scene(
         self,
         width: int,
         height: int,
         window: tuple[int, int, int, int],
         scene: mujoco.MjvScene | None = None,
+        gl: _Gl | None = None,
     ) -> _Gl:
-        """The GL state with its scene updated to now, holding only the geoms whose
-        bounding spheres touch the window's frustum (llvmpipe pays per drawn geom; MuJoCo
-        does no frustum culling), to be drawn ``width x height``. Culling is off when a
-        light casts shadows (an object out of view can shadow the view). With ``scene``,
-        that scene is updated instead (and the GL state's size is left alone)."""
-        gl = self._gl()
+        """The GL state (``gl``, default the crops') with its scene updated to now,
+        holding only the geoms whose bounding spheres touch the window's frustum (llvmpipe
+        pays per drawn geom; MuJoCo does no frustum culling), to be drawn ``width x
+        height``. Culling is off when a light casts shadows (an object out of view can
+        shadow the view). With ``scene``, that scene is updated instead (and the GL
+        state's size is left alone)."""
+        gl = gl or self._gl()
         m = self._world.model
         if self._cull:
             px_per_image_px = width / max(window[2] - window[0], 1)
@@ -333,7 +376,7 @@ class Camera:
         if self._full_cache is not None and self._full_cache[0] == now:
             return self._full_cache[1]
         full = (0, 0, self.width_px, self.height_px)
-        rgb = self._scene(self.width_px, self.height_px, full).render()
+        rgb = self._scene(self.width_px, self.height_px, full, gl=self._frame_gl()).render()
         self._full_cache = (now, rgb)
         return rgb
 
@@ -378,7 +421,7 @@ class Camera:
 
     def _finish(self, raw: np.ndarray) -> np.ndarray:
         """Exposure gain and noise on a raw render (returns a new array)."""
-        img = cv2.LUT(np.ascontiguousarray(raw), self._lut)
+        img = _apply_lut(raw, self._lut)
         if self.config.noise_std > 0.0:
             pos, neg = self._noise(img.shape)
             cv2.add(img, pos, dst=img)
@@ -413,9 +456,10 @@ class Camera:
             K = self.K.copy()
         else:
             w, h = self.width_px // downscale, self.height_px // downscale
-            raw = self._scene(w, h, (0, 0, self.width_px, self.height_px)).render()
+            full = (0, 0, self.width_px, self.height_px)
+            raw = self._scene(w, h, full, gl=self._frame_gl()).render()
             K = intrinsics(w, h, self.fovy_rad)
-        rgb = cv2.LUT(np.ascontiguousarray(raw), self._lut)
+        rgb = _apply_lut(raw, self._lut)
         frame = self._frame(rgb, (0, 0, rgb.shape[1], rgb.shape[0]))
         return replace(frame, K=K, width_px=rgb.shape[1], height_px=rgb.shape[0])
 
@@ -440,7 +484,7 @@ class Camera:
         lut = self._lut
 
         def finish(raw: np.ndarray) -> Any:
-            out = replace(frame, rgb=cv2.LUT(np.ascontiguousarray(raw), lut))
+            out = replace(frame, rgb=_apply_lut(raw, lut))
             return then(out) if then is not None else out
 
         if not gl.can_release():
@@ -575,9 +619,10 @@ class Camera:
         if self._snap_pool is not None:
             self._snap_pool.shutdown()
             self._snap_pool = None
-        if self._gl_state is not None:
-            self._gl_state.close()
-            self._gl_state = None
+        for state in (self._frame_gl_state, self._gl_state):
+            if state is not None:
+                state.close()
+        self._frame_gl_state = self._gl_state = None
         self._full_cache = None
 
 
@@ -587,7 +632,14 @@ class _Gl:
     one framebuffer (``width x height``, the largest render). One context instead of one
     per render size: each ``MjrContext`` uploads every mesh and texture (~0.2-0.3 s)."""
 
-    def __init__(self, model: mujoco.MjModel, width: int, height: int, cam_id: int) -> None:
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        width: int,
+        height: int,
+        cam_id: int,
+        context: _EglContext | None = None,
+    ) -> None:
         # llvmpipe (Mesa's CPU rasteriser) renders in the calling thread: its rasteriser
         # threads cost more than they give on windows of a few 64 px tiles (busy_street,
         # 2 cores, three pairs of 10 s runs: crops 0.47-0.62 s vs 0.61-0.83 s with
@@ -597,7 +649,10 @@ class _Gl:
         g = model.vis.global_
         old = (g.offwidth, g.offheight)
         g.offwidth, g.offheight = width, height
-        self._gl = gl_context.GLContext(width, height) if gl_context.GLContext else None
+        if context is not None:
+            self._gl: Any = context
+        else:
+            self._gl = gl_context.GLContext(width, height) if gl_context.GLContext else None
         try:
             if self._gl is not None:
                 self._gl.make_current()
@@ -646,6 +701,16 @@ class _Gl:
         mujoco.mjr_readPixels(buf, None, rect, self.con)
         return buf[::-1]
 
+    def llvmpipe(self) -> bool:
+        """Whether this context renders with llvmpipe (Mesa's CPU rasteriser) on EGL."""
+        if self._gl is None or type(self._gl).__module__ != "mujoco.egl":
+            return False
+        from OpenGL import GL
+
+        self._gl.make_current()
+        self._released = False
+        return b"llvmpipe" in (GL.glGetString(GL.GL_RENDERER) or b"")
+
     def can_release(self) -> bool:
         """Whether :meth:`release` can move the context to another thread (EGL)."""
         return self._gl is not None and type(self._gl).__module__ == "mujoco.egl"
@@ -665,13 +730,87 @@ class _Gl:
     def close(self) -> None:
         # getattr: also from __del__ of an instance whose __init__ failed halfway
         if getattr(self, "con", None) is not None:
-            if getattr(self, "_released", False) and self._gl is not None:
-                self._gl.make_current()  # released by the snapshot thread
+            if self._gl is not None:
+                # its own objects: another context may be current (the other camera
+                # state's, or the snapshot thread released this one)
+                self._gl.make_current()
             self.con.free()
             self.con = None
         if getattr(self, "_gl", None) is not None:
             self._gl.free()
             self._gl = None
+
+
+_EGL_PLATFORM_SURFACELESS_MESA = 0x31DD
+_threaded_displays: dict[int, Any] = {}
+_threaded_displays_lock = threading.Lock()
+
+
+def _threaded_display(threads: int) -> Any:
+    """An initialised EGL display of its own (Mesa's surfaceless platform) whose llvmpipe
+    screen has ``threads`` rasteriser threads, one per thread count and process, or None
+    where there is none to have. llvmpipe reads ``LP_NUM_THREADS`` when a display's
+    screen is made: it is set for that call alone, so the crops' display keeps its own
+    (the process's first, MuJoCo's, made with the camera)."""
+    egl = sys.modules.get("mujoco.egl")
+    if egl is None:
+        return None
+    with _threaded_displays_lock:
+        if threads in _threaded_displays:
+            return _threaded_displays[threads]
+        EGL = egl.EGL
+        old = os.environ.get("LP_NUM_THREADS")
+        os.environ["LP_NUM_THREADS"] = str(threads)
+        display = None
+        try:
+            d = EGL.eglGetPlatformDisplayEXT(
+                _EGL_PLATFORM_SURFACELESS_MESA, EGL.EGL_DEFAULT_DISPLAY, None
+            )
+            if d != EGL.EGL_NO_DISPLAY and EGL.eglInitialize(d, None, None) == EGL.EGL_TRUE:
+                display = d  # not terminated: cameras may outlive any atexit hook
+        except Exception:  # noqa: BLE001 - no such platform: full frames stay in-thread
+            display = None
+        finally:
+            if old is None:
+                os.environ.pop("LP_NUM_THREADS", None)
+            else:
+                os.environ["LP_NUM_THREADS"] = old
+        _threaded_displays[threads] = display
+        return display
+
+
+class _EglContext:
+    """An OpenGL context on ``display`` (MuJoCo's ``GLContext`` is tied to its own)."""
+
+    def __init__(self, display: Any) -> None:
+        egl = sys.modules["mujoco.egl"]
+        EGL = egl.EGL
+        configs = (EGL.EGLConfig * 1)()
+        count = ctypes.c_long()
+        EGL.eglChooseConfig(display, egl.EGL_ATTRIBUTES, configs, 1, count)
+        if count.value < 1:
+            raise RuntimeError("camera: no EGL config for full frames")
+        EGL.eglBindAPI(EGL.EGL_OPENGL_API)
+        self._egl, self._display = EGL, display
+        self._context = EGL.eglCreateContext(display, configs[0], EGL.EGL_NO_CONTEXT, None)
+        if not self._context:
+            raise RuntimeError("camera: cannot create an EGL context for full frames")
+
+    def make_current(self) -> None:
+        EGL = self._egl
+        if not EGL.eglMakeCurrent(
+            self._display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, self._context
+        ):
+            raise RuntimeError("camera: cannot make the full frames' EGL context current")
+
+    def free(self) -> None:
+        if self._context:
+            EGL = self._egl
+            EGL.eglMakeCurrent(
+                self._display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE, EGL.EGL_NO_CONTEXT
+            )
+            EGL.eglDestroyContext(self._display, self._context)
+            self._context = None
 
 
 _SKYBOX = mujoco.mjtRndFlag.mjRND_SKYBOX
@@ -699,6 +838,13 @@ def _sky_hiding_ground(m: mujoco.MjModel) -> tuple[float, ...] | None:
     x, y, z = (float(v) for v in m.geom_pos[g])
     near, far = float(m.vis.map.znear) * extent, float(m.vis.map.zfar) * extent
     return z, x, y, float(size[0]), float(size[1]), near, far
+
+
+def _apply_lut(raw: np.ndarray, lut: np.ndarray) -> np.ndarray:
+    """``lut[raw]`` as a new C-contiguous (h, w, 3) array: one ``cv2.LUT`` over the rows
+    as single-channel bytes (1080p: ~1.0 ms against ~1.7 ms for the 3-channel call)."""
+    img = np.ascontiguousarray(raw)
+    return cv2.LUT(img.reshape(img.shape[0], -1), lut).reshape(img.shape)
 
 
 def _scaled_size(w: int, h: int, max_side_px: int | None) -> tuple[int, int]:

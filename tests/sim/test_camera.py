@@ -195,3 +195,52 @@ def test_windows_the_ground_fills_are_drawn_without_the_sky_to_the_same_pixels()
         assert cam._ground_fills(900, cam.height_px - 80, 1000, cam.height_px)  # noqa: SLF001
     finally:
         cam.close()
+
+
+def _llvmpipe_threads() -> int:
+    """Rasteriser threads llvmpipe has started in this process (it names them)."""
+    from pathlib import Path
+
+    names = (p.read_text().strip() for p in Path("/proc/self/task").glob("*/comm"))
+    return sum(name.startswith("llvmpipe-") for name in names)
+
+
+def test_full_frames_on_rasteriser_threads_are_the_in_thread_pixels():
+    # A full frame is drawn on an EGL display of its own whose llvmpipe screen has two
+    # rasteriser threads; each 64 px tile is shaded by the same code from the same
+    # inputs whichever thread takes it, so the frame is the in-thread one bit for bit.
+    cones = [Placement("thesis_cone", 6.0 + 3.0 * i, 1.5 * (-1) ** i) for i in range(6)]
+    world = build_world(
+        cones, [Placement("parked_car", 12.0, -4.0), Placement("street_lamp", 20.0, 5.0)]
+    )
+    cfg = CameraConfig(width_px=640, height_px=360, noise_std=2.0)
+    one, two = (
+        Camera(world, cfg.model_copy(update={"frame_threads": n}), np.random.default_rng(3))
+        for n in (0, 2)
+    )
+    try:
+        if not two._gl().llvmpipe():  # noqa: SLF001
+            pytest.skip("rasteriser threads are llvmpipe's (Mesa on EGL)")
+        assert one._frame_gl() is one._gl()  # noqa: SLF001  (0: the crops' context)
+        assert two._frame_gl() is not two._gl()  # noqa: SLF001
+        assert _llvmpipe_threads() >= 2
+        for t_s in (0.0, 0.5, 1.0):
+            world.data.time = t_s
+            world.data.qpos[2] += 0.01  # a new state for each frame
+            a, b = one.render(), two.render()
+            np.testing.assert_array_equal(a.rgb, b.rgb)
+            assert a.rgb.std() > 10.0  # a real picture: sky, ground, cones
+        np.testing.assert_array_equal(one.snapshot(2).rgb, two.snapshot(2).rgb)
+    finally:
+        one.close()
+        two.close()
+
+
+def test_frame_threads_follow_the_cores_the_process_may_use(monkeypatch, cone_camera):
+    _, cam = cone_camera
+    for cores, threads in ((1, 0), (2, 2), (3, 3), (16, 4)):
+        monkeypatch.setattr("os.sched_getaffinity", lambda _pid, n=cores: set(range(n)))
+        assert cam.frame_threads() == threads
+    fixed = Camera.__new__(Camera)
+    fixed.config = CameraConfig(frame_threads=1)
+    assert fixed.frame_threads() == 1
