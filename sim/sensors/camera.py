@@ -17,7 +17,9 @@ the near plane ``n`` (MuJoCo: left/right = ``frustum_center -/+ frustum_width``,
 ``left = n (u0 - W/2) / fx``, ``right = n (u1 - W/2) / fx``,
 ``top = n (H/2 - v0) / fy``, ``bottom = n (H/2 - v1) / fy``.
 Every render (a window, the metering image, a full frame) is a viewport ``(0, 0, w, h)``
-of one offscreen framebuffer of the full image's size, in one GL context: a window is
+of one offscreen framebuffer of the full image's size, in one GL context (full-size
+frames excepted: they get a context of their own on llvmpipe rasteriser threads, see
+``Camera._frame_gl``): a window is
 drawn at exactly its own size (or scaled down to ``max_side_px``, which the stack asks
 for because it shrinks every crop to the CNN's input), and windows close together are
 drawn as one and cut apart (:func:`clusters`). The result matches the full frame's crop
