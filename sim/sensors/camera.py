@@ -45,6 +45,7 @@ waits for its draw first (not for what ``then`` does with it: the recorder's JPE
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import os
@@ -218,7 +219,13 @@ class Camera:
         # The GL context now, not on the first crop: its setup (~0.25 s: llvmpipe
         # compiles its shaders, MuJoCo uploads every mesh and texture) is the camera's
         # construction, and a broken EGL setup fails here.
-        self._gl()
+        gl = self._gl()
+        # The full frames' display too (~3 ms; its context waits for the first frame):
+        # it is made with LP_NUM_THREADS set in the environment, best before the run's
+        # other threads start.
+        self._frame_display = None
+        if self.frame_threads() > 0 and gl.llvmpipe():
+            self._frame_display = _threaded_display(self.frame_threads())
 
     # -- rendering ----------------------------------------------------------------------
     def _gl(self) -> _Gl:
@@ -245,16 +252,14 @@ class Camera:
         driver, no Mesa surfaceless platform)."""
         gl = self._gl()
         if self._frame_gl_state is None:
-            threads = self.frame_threads()
-            display = _threaded_display(threads) if threads > 0 and gl.llvmpipe() else None
-            if display is None:
+            if self._frame_display is None:
                 return gl
             self._frame_gl_state = _Gl(
                 self._world.model,
                 self.width_px,
                 self.height_px,
                 self._cam_id,
-                context=_EglContext(display),
+                context=_EglContext(self._frame_display),
             )
         return self._frame_gl_state
 
@@ -727,7 +732,10 @@ class _Gl:
         self._released = True
 
     def __del__(self) -> None:
-        self.close()  # the MjrContext before its GL context
+        # the MjrContext before its GL context; quietly at interpreter exit, where EGL's
+        # modules may be gone (the process's end frees what is left)
+        with contextlib.suppress(Exception):
+            self.close()
 
     def close(self) -> None:
         # getattr: also from __del__ of an instance whose __init__ failed halfway
