@@ -245,8 +245,8 @@ class Camera:
     def _frame_gl(self) -> _Gl:
         """The GL state for full-size frames: a context on an EGL display of its own whose
         llvmpipe screen has :meth:`frame_threads` rasteriser threads (a full frame is
-        fill-bound: 1080p busy_street ~1.4x faster on two threads than in the calling
-        thread, whose context the crops keep: threads cost them more than they give).
+        fill-bound: 1080p busy_street 1.2-1.5x faster on two threads than in the
+        calling thread, whose context the crops keep: threads cost them more than they give).
         The same pixels, bit for bit (llvmpipe splits the frame into tiles; tested). The
         crops' state where there are no threads to have (one core, another GL backend or
         driver, no Mesa surfaceless platform)."""
@@ -254,13 +254,17 @@ class Camera:
         if self._frame_gl_state is None:
             if self._frame_display is None:
                 return gl
-            self._frame_gl_state = _Gl(
-                self._world.model,
-                self.width_px,
-                self.height_px,
-                self._cam_id,
-                context=_EglContext(self._frame_display),
-            )
+            try:
+                self._frame_gl_state = _Gl(
+                    self._world.model,
+                    self.width_px,
+                    self.height_px,
+                    self._cam_id,
+                    context=_EglContext(self._frame_display),
+                )
+            except Exception:  # noqa: BLE001 - no context there: the same frames in-thread
+                self._frame_display = None
+                return gl
         return self._frame_gl_state
 
     def _scene(
@@ -650,8 +654,9 @@ class _Gl:
         # llvmpipe (Mesa's CPU rasteriser) renders in the calling thread: its rasteriser
         # threads cost more than they give on windows of a few 64 px tiles (busy_street,
         # 2 cores, three pairs of 10 s runs: crops 0.47-0.62 s vs 0.61-0.83 s with
-        # Mesa's default of one thread per core). Read once, when Mesa starts; a value
-        # the user set wins.
+        # Mesa's default of one thread per core). Read when an EGL display's llvmpipe
+        # screen is made (MuJoCo's: once a process; full frames get one of their own,
+        # :func:`_threaded_display`); a value the user set wins.
         os.environ.setdefault("LP_NUM_THREADS", "0")
         g = model.vis.global_
         old = (g.offwidth, g.offheight)
