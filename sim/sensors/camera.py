@@ -45,7 +45,6 @@ waits for its draw first (not for what ``then`` does with it: the recorder's JPE
 
 from __future__ import annotations
 
-import contextlib
 import ctypes
 import math
 import os
@@ -738,9 +737,12 @@ class _Gl:
 
     def __del__(self) -> None:
         # the MjrContext before its GL context; quietly at interpreter exit, where EGL's
-        # modules may be gone (the process's end frees what is left)
-        with contextlib.suppress(Exception):
+        # modules (and this module's globals, contextlib's name among them) may be gone:
+        # the process's end frees the rest
+        try:
             self.close()
+        except Exception:  # noqa: BLE001, S110
+            pass
 
     def close(self) -> None:
         # getattr: also from __del__ of an instance whose __init__ failed halfway
