@@ -716,11 +716,14 @@ class _Gl:
         """Whether this context renders with llvmpipe (Mesa's CPU rasteriser) on EGL."""
         if self._gl is None or type(self._gl).__module__ != "mujoco.egl":
             return False
-        from OpenGL import GL
-
         self._gl.make_current()
         self._released = False
-        return b"llvmpipe" in (GL.glGetString(GL.GL_RENDERER) or b"")
+        # glGetString(GL_RENDERER) through EGL (importing PyOpenGL's GL costs ~0.15 s)
+        address = sys.modules["mujoco.egl"].EGL.eglGetProcAddress(b"glGetString")
+        if not address:
+            return False
+        get_string = ctypes.CFUNCTYPE(ctypes.c_char_p, ctypes.c_uint)(address)
+        return b"llvmpipe" in (get_string(_GL_RENDERER) or b"")
 
     def can_release(self) -> bool:
         """Whether :meth:`release` can move the context to another thread (EGL)."""
@@ -759,6 +762,7 @@ class _Gl:
 
 
 _EGL_PLATFORM_SURFACELESS_MESA = 0x31DD
+_GL_RENDERER = 0x1F01
 _threaded_displays: dict[int, Any] = {}
 _threaded_displays_lock = threading.Lock()
 
