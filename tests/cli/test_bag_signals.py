@@ -58,7 +58,10 @@ def test_an_interrupted_run_closes_its_bag(tmp_path, sig, code):
     lines = [x for x in err.splitlines() if x.strip()]
     assert len(lines) == 1 and lines[0].startswith("interrupted at "), err
     assert str(bag) in lines[0]
-    assert bag.is_file() and not (tmp_path / "run.mcap.part").exists()
+    # (failed twice in ~40 runs of the suite on 2026-12-16, not reproduced since: what
+    # was on disk then is in the message)
+    on_disk = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
+    assert bag.is_file() and not (tmp_path / "run.mcap.part").exists(), (on_disk, err)
     with open(bag, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         counts = Counter(ch.topic for _, ch, _, m in reader.iter_decoded_messages() if m)
