@@ -16,12 +16,17 @@ from __future__ import annotations
 
 import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
 
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from revisions import UnknownRevision, checkouts, in_turn, repo_root, run_python  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
@@ -143,7 +148,7 @@ def bench_frame_threads(table: Table, scene: str, rounds: int = 9) -> None:
         }
         times: dict[int, list[float]] = {0: [], 2: []}
         for r in range(rounds + 1):  # the first round warms up (the threads' context)
-            for n in (0, 2) if r % 2 else (2, 0):
+            for n in in_turn((2, 0), r):
                 world.data.time += 1e-3
                 t0 = time.perf_counter()
                 cams[n].render()
@@ -224,14 +229,8 @@ def compare(revs: list[str], rounds: int, core: int) -> int:
     code in a process of its own pinned to ``core``, in turns (the order reversed every
     other round): one table, each code's milliseconds per round, median and ratio."""
     import inspect
-    import sys
-    from pathlib import Path
 
-    here = Path(__file__).resolve().parent
-    sys.path.insert(0, str(here))
-    from revisions import UnknownRevision, checkouts, in_turn, repo_root, run_python
-
-    root = repo_root(here)
+    root = repo_root(HERE)
     scenes = ("busy_street", "slalom_10")
     try:
         with checkouts(root, revs) as trees:

@@ -222,9 +222,8 @@ class Camera:
         # The full frames' display too (~3 ms; its context waits for the first frame):
         # it is made with LP_NUM_THREADS set in the environment, best before the run's
         # other threads start.
-        self._frame_display = None
-        if self.frame_threads() > 0 and gl.llvmpipe():
-            self._frame_display = _threaded_display(self.frame_threads())
+        threads = self.frame_threads()
+        self._frame_display = _threaded_display(threads) if threads and gl.llvmpipe() else None
 
     # -- rendering ----------------------------------------------------------------------
     def _gl(self) -> _Gl:
@@ -249,10 +248,7 @@ class Camera:
         The same pixels, bit for bit (llvmpipe splits the frame into tiles; tested). The
         crops' state where there are no threads to have (one core, another GL backend or
         driver, no Mesa surfaceless platform)."""
-        gl = self._gl()
-        if self._frame_gl_state is None:
-            if self._frame_display is None:
-                return gl
+        if self._frame_gl_state is None and self._frame_display is not None:
             try:
                 self._frame_gl_state = _Gl(
                     self._world.model,
@@ -263,8 +259,7 @@ class Camera:
                 )
             except Exception:  # noqa: BLE001 - no context there: the same frames in-thread
                 self._frame_display = None
-                return gl
-        return self._frame_gl_state
+        return self._frame_gl_state or self._gl()
 
     def _scene(
         self,

@@ -55,12 +55,7 @@ _PLANE, _BOX, _MESH = int(_G.mjGEOM_PLANE), int(_G.mjGEOM_BOX), int(_G.mjGEOM_ME
 _SPHERE, _CAPSULE, _ELLIPSOID = (
     int(_G.mjGEOM_SPHERE), int(_G.mjGEOM_CAPSULE), int(_G.mjGEOM_ELLIPSOID))  # fmt: skip
 FLAT_TYPES = (_PLANE, _BOX, _MESH)
-CURVED_TYPES = (
-    int(_G.mjGEOM_SPHERE),
-    int(_G.mjGEOM_CAPSULE),
-    int(_G.mjGEOM_CYLINDER),
-    int(_G.mjGEOM_ELLIPSOID),
-)
+CURVED_TYPES = (_SPHERE, _CAPSULE, int(_G.mjGEOM_CYLINDER), _ELLIPSOID)
 _PLANE_INF_M = 1e4  # half size of a plane MuJoCo treats as infinite (size 0)
 _PROXY_PAD = 1e-3  # proxies: 0.1 % + 1 mm larger than the geom's bounding box
 _STEP_M = 1e-5  # past a proxy face before casting on
